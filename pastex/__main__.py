@@ -1,0 +1,5 @@
+import sys
+
+from pastex.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""pastex.coupling."""
