@@ -1,0 +1,160 @@
+"""The particle force field: contact springs and pairwise lubrication.
+
+One place turns the physical model (DESIGN section 2, seed eqs. 2.2-2.3,
+3.8-3.12) into LAMMPS ``pair_style`` commands, so that every scene (rheometer,
+channel, die) runs the same physics.
+
+Contacts (h < 0): Hookean normal spring ``F_n = kn delta n``, tangential
+spring ``kt = 2/7 kn`` with a Coulomb cap ``|F_t| <= mu |F_n|``, no contact
+damping. Particle-wall pairs use their own friction ``mu_w``.
+
+Lubrication (0 < h < h_max d_ij, with h_eff = max(h, h_min d_ij)):
+
+``full``
+    Kim & Karrila squeeze, shear and pump resistances (seed eq. 3.9) in the
+    symmetric gap ``xi = 2 h / (a_i + a_j)``, pastex plugin pair style.
+``simple``
+    The chapter-2 variant (seed eq. 2.2): squeeze 1/h plus tangential log
+    term, pastex plugin pair style.
+``lammps_poly``
+    LAMMPS's own ``lubricate/poly`` (flaglog = 1), for comparison only: its
+    forces are not equal and opposite for unequal radii.
+``none``
+    Contacts only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+LUBRICATION_KINDS = ("full", "simple", "lammps_poly", "none")
+
+#: name of the pastex plugin pair style
+PLUGIN_PAIR_STYLE = "lubricate/pastex"
+
+
+@dataclass(frozen=True)
+class ContactModel:
+    """Linear spring contacts with Coulomb friction.
+
+    Parameters
+    ----------
+    stiffness : float
+        Normal spring constant kn [force/length].
+    friction : float
+        Particle-particle Coulomb friction coefficient mu_p [-].
+    wall_friction : float or None
+        Particle-wall friction coefficient mu_w [-]; None means mu_p.
+    tangential_ratio : float
+        kt / kn [-]; 2/7 by default (seed section 2.2).
+    """
+
+    stiffness: float
+    friction: float
+    wall_friction: float | None = None
+    tangential_ratio: float = 2.0 / 7.0
+
+    @property
+    def tangential_stiffness(self) -> float:
+        """kt [force/length]."""
+        return self.tangential_ratio * self.stiffness
+
+    def granular_coeff(self, mu: float) -> str:
+        """Coefficients of LAMMPS ``pair_style granular`` for one type pair."""
+        kn = self.stiffness
+        kt = self.tangential_stiffness
+        # zero normal and tangential damping: lubrication dissipates (seed 2.2)
+        return (f"hooke {kn:.17g} 0.0 tangential linear_history {kt:.17g} 0.0 "
+                f"{mu:.17g} damping mass_velocity")
+
+
+@dataclass(frozen=True)
+class LubricationModel:
+    """Pairwise lubrication between neighbouring particles.
+
+    Parameters
+    ----------
+    viscosity : float
+        Fluid viscosity eta_f [force time / length^2].
+    h_min : float
+        Inner cutoff h_min in units of d_ij = d_i d_j / (d_i + d_j) [-].
+    h_max : float
+        Outer cutoff h_max in units of d_ij [-].
+    kind : str
+        One of ``full``, ``simple``, ``lammps_poly``, ``none``.
+    """
+
+    viscosity: float
+    h_min: float = 1e-3
+    h_max: float = 0.05
+    kind: str = "full"
+
+    def __post_init__(self):
+        if self.kind not in LUBRICATION_KINDS:
+            raise ValueError(f"lubrication kind {self.kind!r} not in {LUBRICATION_KINDS}")
+
+
+def reduced_diameter(d_i: float, d_j: float) -> float:
+    """d_ij = d_i d_j / (d_i + d_j) [length]."""
+    return d_i * d_j / (d_i + d_j)
+
+
+def pair_commands(contact: ContactModel, lubrication: LubricationModel,
+                  type_diameters: dict[int, float],
+                  wall_types: tuple[int, ...] = ()) -> list[str]:
+    """LAMMPS commands that define the pair interactions.
+
+    Parameters
+    ----------
+    contact, lubrication
+        The physical model.
+    type_diameters : dict
+        Atom type -> largest particle diameter of that type [length]; every
+        type of the simulation must be listed.
+    wall_types : tuple of int
+        Types of frozen wall particles: pairs with them use ``mu_w``; wall-wall
+        pairs are excluded from the neighbour list.
+
+    Returns
+    -------
+    list of str
+        ``pair_style``, ``pair_coeff`` and ``neigh_modify`` commands. For the
+        plugin kinds the plugin must already be loaded (see
+        :func:`pastex.engine.plugin.load_commands`).
+    """
+    types = sorted(type_diameters)
+    mu_w = contact.friction if contact.wall_friction is None else contact.wall_friction
+    kind = lubrication.kind
+    if kind == "none":
+        cmds = ["pair_style granular"]
+        prefix = ""
+    elif kind == "lammps_poly":
+        # flaglog=1, flagfld=0; cutoffs set per type pair below
+        cmds = [f"pair_style hybrid/overlay granular lubricate/poly "
+                f"{lubrication.viscosity:.17g} 1 0 0.0 0.0 1 0"]
+        prefix = "granular "
+    else:
+        cmds = [f"pair_style hybrid/overlay granular {PLUGIN_PAIR_STYLE} "
+                f"{lubrication.viscosity:.17g} {lubrication.h_min:.17g} "
+                f"{lubrication.h_max:.17g} {kind}"]
+        prefix = "granular "
+    for a, ti in enumerate(types):
+        for tj in types[a:]:
+            wall_pair = (ti in wall_types) != (tj in wall_types)
+            mu = mu_w if wall_pair else contact.friction
+            cmds.append(f"pair_coeff {ti} {tj} {prefix}{contact.granular_coeff(mu)}")
+    if kind in ("full", "simple"):
+        cmds.append(f"pair_coeff * * {PLUGIN_PAIR_STYLE}")
+    elif kind == "lammps_poly":
+        for a, ti in enumerate(types):
+            for tj in types[a:]:
+                di, dj = type_diameters[ti], type_diameters[tj]
+                dij = reduced_diameter(di, dj)
+                contact_r = 0.5 * (di + dj)
+                inner = contact_r + lubrication.h_min * dij
+                outer = contact_r + lubrication.h_max * dij
+                cmds.append(f"pair_coeff {ti} {tj} lubricate/poly {inner:.17g} {outer:.17g}")
+    for a, ti in enumerate(wall_types):
+        for tj in wall_types[a:]:
+            cmds.append(f"neigh_modify exclude type {ti} {tj}")
+    return cmds
