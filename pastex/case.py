@@ -1,0 +1,223 @@
+"""Case files: TOML in, frozen dataclasses out, validated once at the edge.
+
+A case file names its scene at the top level (``scene = "rheometer"``) and
+groups its parameters in tables (``[particles]``, ``[contact]``, ...). Each
+scene declares its schema as a frozen dataclass of section dataclasses whose
+fields carry their unit, range and documentation (:func:`param`); the same
+metadata validates input and generates ``docs/case-files.md``, so a key cannot
+exist undocumented.
+
+Every problem (unknown key, wrong type, out-of-range value, inconsistent
+values) raises :class:`pastex.errors.InputError` naming the key, before
+anything is written.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import typing
+from dataclasses import MISSING, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from pastex.errors import InputError
+
+
+def param(default, unit: str, doc: str, *, lo=None, hi=None, lo_open=False,
+          hi_open=False, choices=None, optional=False):
+    """A documented, range-checked case parameter.
+
+    Parameters
+    ----------
+    default
+        Default value (``None`` with ``optional=True`` means "derived").
+    unit : str
+        Unit in the pastex unit system (``d``, ``eta_f``, ``kn`` based), or
+        ``-`` for dimensionless.
+    doc : str
+        One-line description for ``docs/case-files.md``.
+    lo, hi : float, optional
+        Allowed range, closed unless ``lo_open``/``hi_open``.
+    choices : sequence of str, optional
+        Allowed values of a string parameter.
+    optional : bool
+        ``None`` is allowed (the value is then derived from physics).
+    """
+    if isinstance(default, (list, tuple)):
+        default_kw = {"default_factory": (lambda d=tuple(default): d)}
+    else:
+        default_kw = {"default": default}
+    meta = dict(unit=unit, doc=doc, lo=lo, hi=hi, lo_open=lo_open,
+                hi_open=hi_open, choices=tuple(choices) if choices else None,
+                optional=optional)
+    return field(metadata=meta, **default_kw)
+
+
+def _check_range(key: str, value: float, meta: dict) -> None:
+    lo, hi = meta["lo"], meta["hi"]
+    if lo is not None and (value < lo or (meta["lo_open"] and value == lo)):
+        op = ">" if meta["lo_open"] else ">="
+        raise InputError(f"{key} = {value!r} is out of range: it must be {op} {lo}")
+    if hi is not None and (value > hi or (meta["hi_open"] and value == hi)):
+        op = "<" if meta["hi_open"] else "<="
+        raise InputError(f"{key} = {value!r} is out of range: it must be {op} {hi}")
+
+
+def _coerce(key: str, value: Any, tp, meta: dict):
+    """Convert a TOML value to the field's type, or raise InputError."""
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if value is None:
+        if meta.get("optional"):
+            return None
+        raise InputError(f"{key} must be given")
+    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+        inner = [a for a in args if a is not type(None)]
+        return _coerce(key, value, inner[0], meta)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise InputError(f"{key} must be a list, got {type(value).__name__} {value!r}")
+        elem = args[0]
+        n_expected = None if (len(args) == 2 and args[1] is Ellipsis) else len(args)
+        if n_expected is not None and len(value) != n_expected:
+            raise InputError(f"{key} must have {n_expected} entries, got {len(value)}")
+        return tuple(_coerce(f"{key}[{i}]", v, elem, meta) for i, v in enumerate(value))
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise InputError(f"{key} must be true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InputError(f"{key} must be an integer, got {type(value).__name__} {value!r}")
+        _check_range(key, value, meta)
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(f"{key} must be a number, got {type(value).__name__} {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise InputError(f"{key} must be finite, got {value!r}")
+        _check_range(key, value, meta)
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise InputError(f"{key} must be a string, got {type(value).__name__} {value!r}")
+        if meta.get("choices") and value not in meta["choices"]:
+            raise InputError(f"{key} = {value!r} is not one of {', '.join(meta['choices'])}")
+        return value
+    raise TypeError(f"unsupported field type {tp!r} for {key}")  # programming error
+
+
+def build_section(cls, data: dict, prefix: str):
+    """Build section dataclass ``cls`` from a TOML table, checking every key."""
+    if not isinstance(data, dict):
+        raise InputError(f"[{prefix}] must be a table, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    known = {f.name: f for f in fields(cls)}
+    for key in data:
+        if key not in known:
+            raise InputError(
+                f"unknown key {prefix}.{key}; [{prefix}] accepts: {', '.join(known)}")
+    kwargs = {}
+    for name, f in known.items():
+        key = f"{prefix}.{name}"
+        if name in data:
+            kwargs[name] = _coerce(key, data[name], hints[name], f.metadata)
+        elif f.default is MISSING and f.default_factory is MISSING:
+            raise InputError(f"missing key {key}")
+    obj = cls(**kwargs)
+    check = getattr(obj, "validate", None)
+    if check is not None:
+        check(prefix)
+    return obj
+
+
+def build_case(cls, data: dict):
+    """Build a whole case (a dataclass of sections plus top-level scalars)."""
+    hints = typing.get_type_hints(cls)
+    known = {f.name: f for f in fields(cls)}
+    for key in data:
+        if key not in known:
+            raise InputError(f"unknown key {key!r}; a {cls.scene_name} case accepts: "
+                             f"{', '.join(known)}")
+    kwargs = {}
+    for name, f in known.items():
+        tp = hints[name]
+        if dataclasses.is_dataclass(tp):
+            kwargs[name] = build_section(tp, data.get(name, {}), name)
+        elif name in data:
+            kwargs[name] = _coerce(name, data[name], tp, f.metadata)
+    obj = cls(**kwargs)
+    check = getattr(obj, "validate", None)
+    if check is not None:
+        check()
+    return obj
+
+
+def read_toml(path: str | Path) -> dict:
+    """Read a TOML file, turning every failure into an InputError."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"case file {str(path)!r} not found")
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"case file {str(path)!r} is not valid TOML: {exc}") from exc
+
+
+def to_dict(obj) -> dict:
+    """Case dataclass -> plain dict (tuples become lists), for summary.json."""
+    def conv(v):
+        if dataclasses.is_dataclass(v):
+            return {f.name: conv(getattr(v, f.name)) for f in fields(v)}
+        if isinstance(v, tuple):
+            return [conv(x) for x in v]
+        return v
+    return conv(obj)
+
+
+def document(cls) -> str:
+    """Markdown reference of a case schema (keys, units, defaults, ranges)."""
+    hints = typing.get_type_hints(cls)
+    lines = []
+    top = [(f, hints[f.name]) for f in fields(cls) if not dataclasses.is_dataclass(hints[f.name])]
+    secs = [(f, hints[f.name]) for f in fields(cls) if dataclasses.is_dataclass(hints[f.name])]
+    if top:
+        lines += ["| key | unit | default | allowed | meaning |", "|---|---|---|---|---|"]
+        lines += [_doc_row(f.name, f) for f, _ in top]
+        lines.append("")
+    for f, tp in secs:
+        lines += [f"#### `[{f.name}]`", ""]
+        if tp.__doc__:
+            lines += [" ".join(tp.__doc__.strip().split("\n\n")[0].split()), ""]
+        lines += ["| key | unit | default | allowed | meaning |", "|---|---|---|---|---|"]
+        lines += [_doc_row(g.name, g) for g in fields(tp)]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _doc_row(name: str, f) -> str:
+    m = f.metadata
+    if f.default is not MISSING:
+        default = f.default
+    elif f.default_factory is not MISSING:
+        default = list(f.default_factory())
+    else:
+        default = "required"
+    if default is None:
+        default = "derived"
+    allowed = ""
+    if m.get("choices"):
+        allowed = ", ".join(f"`{c}`" for c in m["choices"])
+    elif m.get("lo") is not None or m.get("hi") is not None:
+        lo = "" if m.get("lo") is None else f"{'(' if m['lo_open'] else '['}{m['lo']}"
+        hi = "" if m.get("hi") is None else f"{m['hi']}{')' if m['hi_open'] else ']'}"
+        allowed = f"{lo or '(-inf'}, {hi or 'inf)'}"
+    return f"| `{name}` | {m.get('unit', '')} | `{default}` | {allowed} | {m.get('doc', '')} |"
+
+
+__all__ = ["param", "build_case", "build_section", "read_toml", "to_dict", "document",
+           "dataclass"]

@@ -1,0 +1,193 @@
+"""The particle engine: one LAMMPS instance behind a small interface.
+
+Scenes (rheometer, die) and, later, the pore-pressure coupler talk to a
+:class:`ParticleEngine` through a few methods (set up the force field, run
+steps, read stresses and particle arrays), so each part can be tested alone.
+
+Stress convention (DESIGN section 2): per region of volume V, summed once per
+pair, ``sigma = -(1/V) sum_{i<j} r_ij (x) F_ij`` with ``r_ij = x_i - x_j`` and
+``F_ij`` the force on i from j: tension positive, particle pressure
+``P = -tr(sigma)/3 > 0`` under compression. LAMMPS's pressure tensor is
+``+(1/V) sum r_ij F_ij``, so ``sigma = -P_lammps``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pastex.engine.forcefield import (PLUGIN_PAIR_STYLE, ContactModel, LubricationModel,
+                                      pair_commands)
+from pastex.engine.lmp import new_lammps
+from pastex.errors import RunFailed
+
+# LAMMPS pressure vector order: pxx, pyy, pzz, pxy, pxz, pyz
+_VOIGT = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+
+#: stress parts reported apart, with the LAMMPS compute behind each
+STRESS_PARTS = ("contact", "hydrodynamic", "kinetic", "pair_total")
+
+
+def voigt_to_tensor(p6) -> np.ndarray:
+    """LAMMPS pressure vector (6,) -> symmetric stress tensor sigma = -P (3, 3)."""
+    s = np.empty((3, 3))
+    for k, (a, b) in enumerate(_VOIGT):
+        s[a, b] = s[b, a] = -p6[k]
+    return s
+
+
+class ParticleEngine:
+    """A LAMMPS instance with pastex's force field and stress computes.
+
+    Parameters
+    ----------
+    log : path or None
+        LAMMPS log file.
+    screen : bool
+        Echo LAMMPS output.
+    """
+
+    def __init__(self, log=None, screen=False):
+        self.lmp = new_lammps(log=log, screen=screen)
+        self._stress_ready = False
+        self.lubrication: LubricationModel | None = None
+        self.commands([
+            "units lj",
+            "atom_style sphere",
+            "atom_modify map array",
+            "comm_modify vel yes",
+            "newton on",
+        ])
+
+    # -- commands ---------------------------------------------------------
+    def command(self, cmd: str) -> None:
+        """Issue one LAMMPS command; LAMMPS errors become RunFailed."""
+        try:
+            self.lmp.command(cmd)
+        except Exception as exc:  # LAMMPS raises a generic Exception
+            raise RunFailed(f"LAMMPS rejected {cmd!r}: {exc}") from exc
+
+    def commands(self, cmds) -> None:
+        """Issue several LAMMPS commands in order."""
+        for c in cmds:
+            self.command(c)
+
+    def close(self) -> None:
+        """Release the LAMMPS instance."""
+        if self.lmp is not None:
+            self.lmp.close()
+            self.lmp = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # -- force field -------------------------------------------------------
+    def set_force_field(self, contact: ContactModel, lubrication: LubricationModel,
+                        type_diameters: dict[int, float], wall_types=()) -> None:
+        """Define (or redefine) the pair interactions and the stress computes."""
+        if lubrication.kind in ("full", "simple"):
+            from pastex.engine import plugin
+
+            self.commands(plugin.load_commands())
+        self.commands(pair_commands(contact, lubrication, type_diameters, wall_types))
+        self.lubrication = lubrication
+        self._define_stress_computes(lubrication.kind)
+
+    def _define_stress_computes(self, kind: str) -> None:
+        if self._stress_ready:
+            self.commands(["uncompute pastex_pc", "uncompute pastex_ph",
+                           "uncompute pastex_pp"])
+        if kind == "none":
+            self.command("compute pastex_pc all pressure NULL pair")
+            # no hydrodynamic part: a zero-valued stand-in keeps one code path
+            self.command("compute pastex_ph all pressure NULL fix")
+        else:
+            sub = {"lammps_poly": "lubricate/poly"}.get(kind, PLUGIN_PAIR_STYLE)
+            self.command("compute pastex_pc all pressure NULL pair/hybrid granular")
+            self.command(f"compute pastex_ph all pressure NULL pair/hybrid {sub}")
+        self.command("compute pastex_pp all pressure NULL pair")
+        if not self._stress_ready:
+            # kinetic (velocity-fluctuation) stress about the streaming profile
+            self.command("compute pastex_tdef all temp/deform")
+            self.command("compute pastex_pk all pressure pastex_tdef ke")
+        self._stress_ready = True
+
+    def stress_computes(self) -> dict[str, str]:
+        """LAMMPS compute IDs of each stress part (pressure-vector computes)."""
+        return {"contact": "pastex_pc", "hydrodynamic": "pastex_ph",
+                "kinetic": "pastex_pk", "pair_total": "pastex_pp"}
+
+    def stress(self) -> dict[str, np.ndarray]:
+        """Current whole-box stress tensors sigma (3, 3) [force/length^2] by part."""
+        from lammps import LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR
+
+        out = {}
+        for part, cid in self.stress_computes().items():
+            vec = self.lmp.numpy.extract_compute(cid, LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR)
+            out[part] = voigt_to_tensor(np.array(vec, dtype=float))
+        return out
+
+    # -- running and state -------------------------------------------------
+    def run(self, steps: int, setup: bool = True) -> None:
+        """Advance ``steps`` steps (``setup=False`` skips LAMMPS's re-setup)."""
+        if steps <= 0:
+            return
+        self.command(f"run {int(steps)}" + ("" if setup else " pre no post no"))
+
+    @property
+    def natoms(self) -> int:
+        """Number of particles in the simulation."""
+        return int(self.lmp.get_natoms())
+
+    def box(self):
+        """(lo (3,), hi (3,), xy, xz, yz) of the simulation box [length]."""
+        boxlo, boxhi, xy, yz, xz, _, _ = self.lmp.extract_box()
+        return np.array(boxlo), np.array(boxhi), xy, xz, yz
+
+    def volume(self) -> float:
+        """Box volume [length^3]."""
+        lo, hi, *_ = self.box()
+        return float(np.prod(hi - lo))
+
+    def atoms(self, *names: str) -> dict[str, np.ndarray]:
+        """Copies of per-atom arrays (``x``, ``v``, ``omega``, ``radius``, ``type``, ``id``...)."""
+        n = self.lmp.extract_setting("nlocal")
+        out = {}
+        for name in names:
+            arr = self.lmp.numpy.extract_atom(name)
+            out[name] = np.array(arr[:n], copy=True)
+        return out
+
+    def max_overlap(self) -> float:
+        """Largest particle overlap [length] (0 if none); orthogonal periodic boxes."""
+        lo, hi, xy, xz, yz = self.box()
+        if abs(xy) + abs(xz) + abs(yz) > 0:
+            raise RunFailed("max_overlap needs an orthogonal box (tilt is nonzero)")
+        a = self.atoms("x", "radius")
+        return max_overlap(a["x"] - lo, a["radius"], hi - lo)
+
+
+def max_overlap(x: np.ndarray, radius: np.ndarray, box: np.ndarray) -> float:
+    """Largest overlap ``a_i + a_j - r_ij`` over pairs in a periodic box [length].
+
+    Parameters
+    ----------
+    x : (N, 3) array
+        Positions inside [0, box) [length].
+    radius : (N,) array
+        Radii [length].
+    box : (3,) array
+        Periodic box lengths [length].
+    """
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(np.mod(x, box), boxsize=box)
+    pairs = tree.query_pairs(2.0 * radius.max(), output_type="ndarray")
+    if len(pairs) == 0:
+        return 0.0
+    d = x[pairs[:, 0]] - x[pairs[:, 1]]
+    d -= box * np.round(d / box)
+    overlap = radius[pairs[:, 0]] + radius[pairs[:, 1]] - np.linalg.norm(d, axis=1)
+    return float(max(0.0, overlap.max()))

@@ -1,0 +1,212 @@
+"""Time step and particle mass from the physics (DESIGN section 2).
+
+pastex resolves the overdamped (Stokesian) regime with an explicit
+velocity-Verlet integrator, so the particle mass is a numerical parameter:
+it only has to keep the Stokes number ``St = rho gdot d^2 / eta_f`` below the
+case's bound. A larger mass allows a larger step, so the density is chosen as
+the largest one that keeps St at its bound (unless the case fixes it).
+
+Two limits bound the step:
+
+contact
+    ``t_c = pi sqrt(m_eff / kn)`` for the lightest pair (two small spheres,
+    ``m_eff = m/2``); ``dt_contact = t_c / contact_resolution``.
+lubrication
+    A pair at ``h <= h_min`` acts as a linear dashpot of constant
+    ``c = 6 pi eta_f a_sq(h_min)``. An explicit step of a damped network is
+    stable while ``dt < 2 / lambda_max`` with ``lambda_max`` the largest
+    eigenvalue of ``M^-1/2 C M^-1/2``; by Gershgorin's theorem
+    ``lambda_max <= max_i sum_j c_ij (1/m_i + 1/sqrt(m_i m_j))`` over a
+    particle's neighbours at ``h_min``. We take the worst neighbour shell: as
+    many spheres of one species as can touch sphere i (a kissing-number
+    estimate, 12 for equal spheres). ``dt_lubrication = safety * 2 /
+    lambda_max``; for equal spheres this is ``safety m / (12 c)``, i.e.
+    ``0.5 m_min / sum_j c_ij`` with the default safety 0.5.
+
+For the seed's h_min = 0.001 d_ij the lubrication limit is far below the
+contact one: the strain per step is then ``~ St / (72 Z a_sq/a)`` whatever
+kn and eta_f are, which is what makes these simulations expensive.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from pastex.engine.forcefield import ContactModel, LubricationModel, reduced_diameter
+from pastex.errors import InputError
+
+#: fraction of the solid angle that touching spheres can cover (12 equal
+#: spheres around one cover 0.78 of the 14.9 spherical caps that would tile it)
+_KISSING_PACKING = 0.78
+
+
+def kissing_number(d_center: float, d_shell: float) -> int:
+    """Estimated number of spheres of diameter ``d_shell`` touching one of ``d_center``.
+
+    Solid-angle estimate ``0.78 * 2 / (1 - cos(theta))`` with
+    ``sin(theta) = d_shell / (d_center + d_shell)``; exact (12) for equal spheres.
+    """
+    s = d_shell / (d_center + d_shell)
+    cap = 1.0 - math.sqrt(1.0 - s * s)
+    return max(1, math.ceil(_KISSING_PACKING * 2.0 / cap - 1e-9))
+
+
+def sphere_mass(diameter: float, density: float) -> float:
+    """Mass of a sphere [mass]."""
+    return density * math.pi * diameter**3 / 6.0
+
+
+@dataclass(frozen=True)
+class TimeStepPlan:
+    """The step, the mass and the control numbers of a run.
+
+    Attributes
+    ----------
+    density : float
+        Particle density rho [mass/d^3].
+    dt : float
+        Time step used [time].
+    dt_contact, dt_lubrication : float
+        The two stability limits [time] (``inf`` when a limit does not apply).
+    dt_limit : float
+        ``min(dt_contact, dt_lubrication)`` [time].
+    rate : float
+        Characteristic shear rate |gdot| [1/time].
+    stokes_number, reduced_shear_rate, eta_hat : float
+        ``St = rho gdot d^2/eta_f``, ``gdot d / sqrt(kn/(rho d))`` and
+        ``eta_f / sqrt(kn rho d)`` [-], with d the smallest diameter.
+    steps_per_strain : float
+        ``1 / (|gdot| dt)`` [-].
+    warnings : tuple of str
+        Regime warnings (inertial, soft particles).
+    """
+
+    density: float
+    dt: float
+    dt_contact: float
+    dt_lubrication: float
+    dt_limit: float
+    rate: float
+    stokes_number: float
+    reduced_shear_rate: float
+    eta_hat: float
+    steps_per_strain: float
+    limited_by: str
+    warnings: tuple = field(default=())
+
+    def describe(self) -> str:
+        """Human-readable summary, printed at the start of a run."""
+        return (f"time step {self.dt:.4g} (contact limit {self.dt_contact:.4g}, "
+                f"lubrication limit {self.dt_lubrication:.4g}; {self.limited_by}-limited), "
+                f"density {self.density:.4g}, St {self.stokes_number:.3g}, "
+                f"reduced rate {self.reduced_shear_rate:.3g}, "
+                f"{self.steps_per_strain:.3g} steps per unit strain")
+
+
+def lubrication_time_step(diameters, density: float, lubrication: LubricationModel,
+                          safety: float = 0.5) -> float:
+    """Gershgorin bound on the stable step of the lubrication dashpots [time].
+
+    Parameters
+    ----------
+    diameters : sequence of float
+        Particle diameters present [d].
+    density : float
+        Particle density [mass/d^3].
+    lubrication : LubricationModel
+        Lubrication model (viscosity, h_min, kind).
+    safety : float
+        Fraction of the bound used [-].
+    """
+    if lubrication.kind == "none":
+        return math.inf
+    from pastex.engine.lubrication import squeeze_resistance
+
+    lam = 0.0
+    for di in diameters:
+        mi = sphere_mass(di, density)
+        for dj in diameters:
+            mj = sphere_mass(dj, density)
+            dij = reduced_diameter(di, dj)
+            c = float(squeeze_resistance(di, dj, lubrication.h_min * dij,
+                                         lubrication.viscosity, lubrication.h_min,
+                                         kind=_reference_kind(lubrication.kind)))
+            z = kissing_number(di, dj)
+            lam = max(lam, z * c * (1.0 / mi + 1.0 / math.sqrt(mi * mj)))
+    return safety * 2.0 / lam
+
+
+def _reference_kind(kind: str) -> str:
+    # lubricate/poly's squeeze term has the same leading 1/h divergence as ours
+    return "full" if kind == "lammps_poly" else kind
+
+
+def contact_time_step(diameters, density: float, contact: ContactModel,
+                      resolution: float = 25.0) -> float:
+    """``t_c / resolution`` for the lightest pair [time]."""
+    m = sphere_mass(min(diameters), density)
+    t_c = math.pi * math.sqrt(0.5 * m / contact.stiffness)
+    return t_c / resolution
+
+
+def plan_time_step(diameters, contact: ContactModel, lubrication: LubricationModel,
+                   rate: float, stokes_max: float, density: float | None = None,
+                   dt: float | None = None, contact_resolution: float = 25.0,
+                   lubrication_safety: float = 0.5, key: str = "time") -> TimeStepPlan:
+    """Choose the density and the step for a run.
+
+    Parameters
+    ----------
+    diameters : sequence of float
+        Particle diameters [d]; the smallest is the reference d of St.
+    contact, lubrication
+        The force field.
+    rate : float
+        Characteristic shear rate |gdot| [1/time] (nonzero).
+    stokes_max : float
+        Upper bound on St [-]; sets the density when ``density`` is None.
+    density : float, optional
+        Fixed particle density [mass/d^3].
+    dt : float, optional
+        User-given step [time]; refused above the stability limit.
+    contact_resolution : float
+        Steps per contact time t_c [-].
+    lubrication_safety : float
+        Fraction of the lubrication bound used [-].
+    key : str
+        Case-file section name used in error messages.
+    """
+    rate = abs(rate)
+    d = min(diameters)
+    eta = lubrication.viscosity
+    if density is None:
+        density = stokes_max * eta / (rate * d * d)
+    st = density * rate * d * d / eta
+    if st > stokes_max * (1 + 1e-12):
+        raise InputError(f"{key}.density = {density:g} gives St = {st:.3g} above "
+                         f"{key}.stokes_max = {stokes_max:g}: lower the density or raise the bound")
+    dt_c = contact_time_step(diameters, density, contact, contact_resolution)
+    dt_l = lubrication_time_step(diameters, density, lubrication, lubrication_safety)
+    limit = min(dt_c, dt_l)
+    if dt is None:
+        dt = limit
+    elif dt > limit * (1 + 1e-12):
+        which = "lubrication" if dt_l < dt_c else "contact"
+        raise InputError(
+            f"{key}.dt = {dt:g} exceeds the stability limit {limit:.4g} "
+            f"({which} limit; contact {dt_c:.4g}, lubrication {dt_l:.4g}): "
+            f"remove {key}.dt to use the limit, or lower it")
+    gdot_hat = rate * d / math.sqrt(contact.stiffness / (density * d))
+    eta_hat = eta / math.sqrt(contact.stiffness * density * d)
+    warns = []
+    if st > 0.1:
+        warns.append(f"St = {st:.3g} > 0.1: particle inertia is not negligible")
+    if gdot_hat > 1e-3:
+        warns.append(f"reduced shear rate {gdot_hat:.3g} > 1e-3: particles are not "
+                     "hard (overlaps may exceed 0.01 d); lower the rate or raise kn")
+    return TimeStepPlan(
+        density=density, dt=dt, dt_contact=dt_c, dt_lubrication=dt_l, dt_limit=limit,
+        rate=rate, stokes_number=st, reduced_shear_rate=gdot_hat, eta_hat=eta_hat,
+        steps_per_strain=1.0 / (rate * dt),
+        limited_by="lubrication" if dt_l < dt_c else "contact", warnings=tuple(warns))
