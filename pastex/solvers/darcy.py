@@ -1,0 +1,892 @@
+"""Darcy pore-pressure solver on a meshed extruder domain (DESIGN section 4).
+
+Equation, per unit mixture volume (seed-independent, DESIGN section 4)::
+
+    S dp/dt - div( k(phi)/mu grad p ) = s + s_p p
+
+* p       pore pressure [pressure]
+* S       storage, (1 - phi)/K_f for a compressible fluid [1/pressure]; 0 for
+          an incompressible one (then every call is a steady elliptic solve)
+* k(phi)  permeability [length^2] from a pluggable model, clamped to k_range
+* mu      fluid (Darcy) viscosity [pressure time]
+* s       source = -div u_s [1/time]: positive where the solid converges
+          (compaction squeezes fluid out), negative where it dilates
+* s_p     optional implicit source slope d s / d p [1/(pressure time)], <= 0:
+          the linearised response of the skeleton to the pore pressure (an
+          elastic skeleton of oedometric modulus E_oed stepped with dt gives
+          s_p = -1/(E_oed dt)); it lets a caller treat that coupling
+          implicitly while the fluid stays incompressible.
+
+The Darcy flux is q = -(k/mu) grad p [length/time]; boundary flows are
+volume flows [length^3/time]. A planar mesh is a slab of unit depth: face
+"areas" are edge lengths x 1 and cell "volumes" are areas x 1.
+
+Discretisation: cell-centred finite volumes with two-point fluxes on the FiPy
+mesh geometry, T_f = A_f / (mu (d_1/k_1 + d_2/k_2)) (the harmonic face
+average of k weighted by the cell-to-face normal distances d_i), fixed
+pressures imposed at the face (distance d_1), implicit (backward) Euler in
+time. Second order in p on orthogonal (rectangular, smoothly graded) meshes.
+
+Linear algebra: the matrix is assembled directly from the FiPy mesh geometry
+into a fixed CSR pattern (no Python loop over cells or faces). It is
+symmetric positive definite and solved by conjugate gradients preconditioned
+with the factorisation (SuperLU, small meshes) or the algebraic multigrid
+hierarchy (pyamg Ruge-Stuben, large meshes) of an *earlier* matrix: while k
+changes slowly from call to call the old preconditioner stays good, and it is
+rebuilt when the extra iterations it has cost since its construction exceed
+its construction time. Measured in ``benchmarks/darcy_speed.py`` (see
+``docs/darcy.md``): this beats FiPy's default solve by about 5x at 1e5 cells.
+``linear_solver="fipy"`` runs the same problem through FiPy's own terms and
+default solver (reference and cross-check).
+"""
+
+import time
+import warnings
+
+import meshio
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.spatial import cKDTree
+
+from pastex.errors import InputError, RunFailed
+from pastex.solvers.fipy_mesh import to_fipy_mesh
+from pastex.solvers.permeability import ConstantPermeability, KozenyCarman
+
+__all__ = ["DarcySolver", "FixedPressure", "NoFlux", "PrescribedFlux",
+           "PermeabilityClampWarning", "KozenyCarman", "ConstantPermeability"]
+
+#: Name under which the edge of the active region (the ram face) is reported.
+RAM = "ram"
+
+# Below this many unknowns a sparse LU factorisation is the preconditioner
+# (cheaper to build and exact while k is unchanged); above it, AMG
+# (measured crossover ~3e4 cells on the die mesh, benchmarks/darcy_speed.py).
+_LU_MAX_CELLS = 30000
+
+
+class PermeabilityClampWarning(UserWarning):
+    """k(phi) fell outside ``k_range`` in some cells and was clamped."""
+
+
+class FixedPressure:
+    """Fixed pore pressure on a boundary (die exit, free surface, drained ram).
+
+    Parameters
+    ----------
+    pressure : float or callable, optional
+        p [pressure]; a callable ``pressure(x, y)`` gets face-centre
+        coordinates [length] and returns one value per face. Default 0.
+    """
+
+    def __init__(self, pressure=0.0):
+        self.pressure = pressure
+
+    def values(self, x, y):
+        """Pressure [pressure] at the face centres (x, y)."""
+        if callable(self.pressure):
+            v = np.broadcast_to(np.asarray(self.pressure(x, y), float),
+                                np.shape(x))
+        else:
+            v = np.full(np.shape(x), float(self.pressure))
+        if not np.all(np.isfinite(v)):
+            raise InputError("FixedPressure: pressure is not finite")
+        return v
+
+    def __repr__(self):
+        return f"FixedPressure({self.pressure!r})"
+
+
+class NoFlux:
+    """Impermeable boundary (walls, an undrained ram): q . n = 0."""
+
+    def __repr__(self):
+        return "NoFlux()"
+
+
+class PrescribedFlux:
+    """Prescribed fluid inflow through a boundary (an inlet).
+
+    Give exactly one of the two.
+
+    Parameters
+    ----------
+    flow_rate : float, optional
+        Total inflow [length^3/time] (per unit depth for a planar mesh),
+        spread uniformly (by face area) over the boundary's faces.
+    flux_density : float or callable, optional
+        Inflow per unit area, -q . n [length/time] with n the outward
+        normal; a callable ``flux_density(x, y)`` gets face centres.
+    """
+
+    def __init__(self, flow_rate=None, flux_density=None):
+        if (flow_rate is None) == (flux_density is None):
+            raise InputError("PrescribedFlux: give exactly one of flow_rate "
+                             "and flux_density")
+        self.flow_rate = flow_rate
+        self.flux_density = flux_density
+
+    def values(self, x, y, areas):
+        """Inflow density [length/time] at faces with centres (x, y)."""
+        if self.flow_rate is not None:
+            v = np.full(np.shape(x), float(self.flow_rate) / np.sum(areas))
+        elif callable(self.flux_density):
+            v = np.broadcast_to(np.asarray(self.flux_density(x, y), float),
+                                np.shape(x))
+        else:
+            v = np.full(np.shape(x), float(self.flux_density))
+        if not np.all(np.isfinite(v)):
+            raise InputError("PrescribedFlux: flux is not finite")
+        return v
+
+    def __repr__(self):
+        if self.flow_rate is not None:
+            return f"PrescribedFlux(flow_rate={self.flow_rate!r})"
+        return f"PrescribedFlux(flux_density={self.flux_density!r})"
+
+
+_CONDITIONS = (FixedPressure, NoFlux, PrescribedFlux)
+_NOFLUX, _FIXED, _FLUX = 0, 1, 2
+
+
+class DarcySolver:
+    """Pore pressure of the fluid in a deforming particle skeleton.
+
+    Each call of :meth:`solve` (from a coupler, every coupling step):
+    volume fraction -> k(phi), clamped -> face transmissibilities -> matrix
+    (fixed sparsity) -> preconditioned CG -> cell pressure; outputs
+    (:meth:`gradient`, :meth:`gradient_at`, :meth:`face_flux`,
+    :meth:`boundary_flow`, :meth:`write`) then refer to that solution.
+
+    Parameters
+    ----------
+    mesh : meshio.Mesh
+        Planar quad and/or triangle mesh with boundary names as ``cell_sets``
+        of a ``line`` block (the convention of
+        :mod:`pastex.geometries.die_mesh`).
+    viscosity : float
+        Fluid viscosity mu [pressure time].
+    permeability : callable, optional
+        Permeability model ``k(phi)`` [length^2]; default
+        ``KozenyCarman(1.0)``.
+    storage : float or array, optional
+        S [1/pressure], per cell or uniform; 0 (default) for an
+        incompressible fluid.
+    boundaries : dict of str -> condition, optional
+        Boundary name -> :class:`FixedPressure`, :class:`NoFlux` or
+        :class:`PrescribedFlux`. Default ``{"outlet": FixedPressure(0.0)}``.
+        Exterior faces not named here are no-flux. Sets given here must not
+        overlap.
+    k_range : (float, float), optional
+        Clamp k into [kmin, kmax] [length^2]; default the model's
+        ``default_range``. A :class:`PermeabilityClampWarning` is issued when
+        it triggers.
+    initial_pressure : float or array, optional
+        p at t = 0 [pressure], used by the first time step when S > 0.
+    linear_solver : {"auto", "direct", "amg", "fipy"}, optional
+        "auto": LU-preconditioned CG below ~3e4 cells, AMG above;
+        "fipy": FiPy's terms and default solver (reference, slower).
+    rtol : float, optional
+        Relative residual of the iterative solve, ||b - A p|| / ||b||.
+
+    Raises
+    ------
+    InputError
+        Unknown boundary names, bad parameters (the message names them).
+    """
+
+    def __init__(self, mesh, viscosity, permeability=None, storage=0.0,
+                 boundaries=None, k_range=None, initial_pressure=0.0,
+                 linear_solver="auto", rtol=1e-10):
+        if not (np.isfinite(viscosity) and viscosity > 0):
+            raise InputError(f"viscosity must be positive, got {viscosity!r}")
+        self.viscosity = float(viscosity)
+        self.permeability = (KozenyCarman(1.0) if permeability is None
+                             else permeability)
+        if not callable(self.permeability):
+            raise InputError(f"permeability must be a model k(phi), got "
+                             f"{self.permeability!r}")
+        if linear_solver not in ("auto", "direct", "amg", "fipy"):
+            raise InputError(f"linear_solver must be auto, direct, amg or "
+                             f"fipy, got {linear_solver!r}")
+        self.linear_solver = linear_solver
+        self.rtol = float(rtol)
+
+        self.mesh = mesh
+        self._fipy = to_fipy_mesh(mesh)
+        fm = self._fipy.mesh
+        n = self.n_cells = fm.numberOfCells
+        self.cell_centers = np.asarray(fm.cellCenters).T.copy()
+        self.cell_volumes = np.asarray(fm.cellVolumes, dtype=float).copy()
+        self.face_centers = np.asarray(fm.faceCenters).T.copy()
+        #: Unit face normals (from the first to the second cell of the face;
+        #: outward on the boundary), shape (n_faces, 2).
+        self.face_normals = np.ma.getdata(fm.faceNormals).T.copy()
+        self.face_areas = np.asarray(fm._faceAreas, dtype=float).copy()
+        fcid = fm.faceCellIDs
+        self._c1 = np.asarray(fcid.data[0], dtype=np.int64)
+        mask2 = np.ma.getmaskarray(fcid)[1]
+        self._c2 = np.where(mask2, -1, fcid.data[1]).astype(np.int64)
+        self._interior = np.flatnonzero(~mask2)
+        self._exterior = np.flatnonzero(mask2)
+        c1, c2 = self._c1, self._c2
+        nrm = self.face_normals
+        # Normal cell-to-face distances: the two-point flux is consistent for
+        # orthogonal meshes, and these keep it exact for graded rectangles.
+        self._d1 = np.abs(np.einsum("ij,ij->i", nrm, self.face_centers
+                                    - self.cell_centers[c1]))
+        self._d2 = np.zeros_like(self._d1)
+        fi = self._interior
+        self._d2[fi] = np.abs(np.einsum("ij,ij->i", nrm[fi],
+                                        self.cell_centers[c2[fi]]
+                                        - self.face_centers[fi]))
+        if np.any(self._d1 <= 0) or np.any(self._d2[fi] <= 0):
+            raise InputError("mesh has a cell centre on one of its faces; "
+                             "cells are degenerate")
+
+        self.boundary_faces = dict(self._fipy.boundaries)
+        self._setup_boundaries({"outlet": FixedPressure(0.0)}
+                               if boundaries is None else boundaries)
+
+        s = np.broadcast_to(np.asarray(storage, dtype=float), (n,)).copy()
+        if not np.all(np.isfinite(s)) or np.any(s < 0):
+            raise InputError("storage must be finite and >= 0 [1/pressure]")
+        self.storage = s
+
+        kr = self.permeability.default_range if k_range is None else k_range
+        kmin, kmax = (float(kr[0]), float(kr[1]))
+        if not (0 <= kmin < kmax):
+            raise InputError(f"k_range must satisfy 0 <= kmin < kmax, got "
+                             f"{k_range!r}")
+        self.k_range = (kmin, kmax)
+
+        p0 = np.broadcast_to(np.asarray(initial_pressure, float), (n,))
+        if not np.all(np.isfinite(p0)):
+            raise InputError("initial_pressure is not finite")
+        self.pressure = p0.copy()
+        self.time = 0.0
+
+        # Fixed CSR pattern: off-diagonals (c1, c2), (c2, c1) of interior
+        # faces, then the diagonal; `_perm` maps that list to CSR order.
+        rows = np.concatenate([c1[fi], c2[fi], np.arange(n)])
+        cols = np.concatenate([c2[fi], c1[fi], np.arange(n)])
+        order = sp.csr_matrix((np.arange(1, len(rows) + 1, dtype=float),
+                               (rows, cols)), shape=(n, n))
+        self._perm = order.data.astype(np.int64) - 1
+        self._indices = order.indices.copy()
+        self._indptr = order.indptr.copy()
+        if len(self._perm) != len(rows):
+            raise InputError("mesh has two faces between the same two cells")
+
+        self._tree = None
+        self._precond = None
+        self.set_active(np.ones(n, dtype=bool))
+        self.stats = {"solves": 0, "iterations": 0, "rebuilds": 0}
+        self.n_clamped = 0
+        self._solution = None
+
+    # ------------------------------------------------------------------ setup
+    def _setup_boundaries(self, boundaries):
+        """Per-exterior-face condition kind and values."""
+        names = sorted(self.boundary_faces)
+        listing = ", ".join(names) if names else "(none)"
+        nf = len(self.face_areas)
+        self._kind = np.full(nf, _NOFLUX, dtype=np.int8)
+        self._p_b = np.zeros(nf)
+        self._g_b = np.zeros(nf)
+        owner = {}
+        self.boundaries = dict(boundaries)
+        for name, cond in self.boundaries.items():
+            if name not in self.boundary_faces:
+                raise InputError(f"boundary {name!r} not found in mesh; "
+                                 f"named boundaries: {listing}")
+            if not isinstance(cond, _CONDITIONS):
+                raise InputError(f"boundary {name!r}: condition must be "
+                                 f"FixedPressure, NoFlux or PrescribedFlux, "
+                                 f"got {cond!r}")
+            faces = self.boundary_faces[name]
+            for f in faces[np.isin(faces, list(owner))] if owner else []:
+                raise InputError(f"boundaries {owner[int(f)]!r} and {name!r} "
+                                 f"share faces; give each face one condition")
+            owner.update(dict.fromkeys(faces.tolist(), name))
+            x, y = self.face_centers[faces].T
+            if isinstance(cond, FixedPressure):
+                self._kind[faces] = _FIXED
+                self._p_b[faces] = cond.values(x, y)
+            elif isinstance(cond, PrescribedFlux):
+                self._kind[faces] = _FLUX
+                self._g_b[faces] = cond.values(x, y, self.face_areas[faces])
+
+    def set_active(self, mask, ram=None):
+        """Mark cells active; the edge of the active region gets ``ram``.
+
+        Parameters
+        ----------
+        mask : bool array, shape (n_cells,)
+            True for cells that hold paste. Inactive cells (behind an
+            advancing ram) are dropped from the system; their pressure is
+            reported as 0 and their boundary conditions are ignored.
+        ram : condition, optional
+            Condition on interior faces between active and inactive cells,
+            reported as boundary ``"ram"``: :class:`NoFlux` (default,
+            impermeable ram), :class:`FixedPressure` (drained ram) or
+            :class:`PrescribedFlux`.
+        """
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != (self.n_cells,):
+            raise InputError(f"active mask must have one entry per cell "
+                             f"({self.n_cells}), got shape {mask.shape}")
+        if not mask.any():
+            raise InputError("active mask leaves no active cell")
+        ram = NoFlux() if ram is None else ram
+        if not isinstance(ram, _CONDITIONS):
+            raise InputError(f"ram condition must be FixedPressure, NoFlux or "
+                             f"PrescribedFlux, got {ram!r}")
+        fi = self._interior
+        a1, a2 = mask[self._c1[fi]], mask[self._c2[fi]]
+        edge = a1 != a2
+        self.active = mask
+        self.ram = ram
+        self._ram_faces = fi[edge]
+        # The active cell of each ram face, its distance to the face, and the
+        # sign turning the face normal into the active region's outward one.
+        first = a1[edge]
+        self._ram_cell = np.where(first, self._c1[self._ram_faces],
+                                  self._c2[self._ram_faces])
+        self._ram_d = np.where(first, self._d1[self._ram_faces],
+                               self._d2[self._ram_faces])
+        self._ram_sign = np.where(first, 1.0, -1.0)
+        x, y = self.face_centers[self._ram_faces].T
+        self._ram_kind = _NOFLUX
+        self._ram_p = np.zeros(len(x))
+        self._ram_g = np.zeros(len(x))
+        if isinstance(ram, FixedPressure) and len(x):
+            self._ram_kind, self._ram_p = _FIXED, ram.values(x, y)
+        elif isinstance(ram, PrescribedFlux) and len(x):
+            self._ram_kind = _FLUX
+            self._ram_g = ram.values(x, y, self.face_areas[self._ram_faces])
+        self._both_active = np.zeros(len(self.face_areas), dtype=bool)
+        self._both_active[fi] = a1 & a2
+        ext = self._exterior
+        self._ext_active = ext[mask[self._c1[ext]]]
+        # Changing the domain changes the matrix structure: new preconditioner.
+        self._precond = None
+        self.pressure = np.where(mask, self.pressure, 0.0)
+
+    def set_ram_position(self, x_ram, ram=None):
+        """Deactivate cells whose centre lies behind a ram at x = ``x_ram``.
+
+        Parameters
+        ----------
+        x_ram : float
+            Ram face position along the flow direction x [length]; the ram
+            condition sits on the cell faces nearest to it.
+        ram : condition, optional
+            See :meth:`set_active`.
+        """
+        self.set_active(self.cell_centers[:, 0] > x_ram, ram=ram)
+
+    # ------------------------------------------------------------ validation
+    def _cell_field(self, values, name):
+        v = np.asarray(values, dtype=float)
+        if v.ndim == 0:
+            v = np.full(self.n_cells, float(v))
+        if v.shape != (self.n_cells,):
+            raise InputError(f"{name} must have one value per cell "
+                             f"({self.n_cells}), got shape {v.shape}")
+        return v
+
+    def _check_finite(self, v, name):
+        bad = ~np.isfinite(v) & self.active
+        if bad.any():
+            raise InputError(f"{name} has {int(bad.sum())} non-finite "
+                             f"value(s), first at cell {int(np.argmax(bad))}")
+
+    def cell_permeability(self, volume_fraction):
+        """Clamped permeability [length^2] of each cell.
+
+        Parameters
+        ----------
+        volume_fraction : float or array
+            Solid volume fraction phi per cell, in (0, 1) on active cells.
+
+        Returns
+        -------
+        numpy.ndarray
+            k per cell (1 on inactive cells, which take no part).
+        """
+        phi = self._cell_field(volume_fraction, "volume_fraction")
+        self._check_finite(phi, "volume_fraction")
+        out = self.active & ((phi <= 0) | (phi >= 1))
+        if out.any():
+            i = int(np.argmax(out))
+            raise InputError(f"volume_fraction must lie in (0, 1); "
+                             f"{int(out.sum())} cell(s) outside, e.g. cell "
+                             f"{i} has {phi[i]!r}")
+        k = np.asarray(self.permeability(np.where(self.active, phi, 0.5)),
+                       dtype=float)
+        k = np.broadcast_to(k, (self.n_cells,))
+        bad = self.active & ~(np.isfinite(k) & (k > 0))
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise InputError(f"permeability model {self.permeability!r} gave "
+                             f"{int(bad.sum())} non-positive or non-finite "
+                             f"value(s), e.g. k = {k[i]!r} at cell {i}")
+        kmin, kmax = self.k_range
+        clamped = self.active & ((k < kmin) | (k > kmax))
+        self.n_clamped = int(clamped.sum())
+        if self.n_clamped:
+            warnings.warn(
+                f"permeability clamped to [{kmin:.3g}, {kmax:.3g}] "
+                f"[length^2] in {self.n_clamped} of {int(self.active.sum())} "
+                f"active cells (volume_fraction {phi[clamped].min():.3g} to "
+                f"{phi[clamped].max():.3g})", PermeabilityClampWarning,
+                stacklevel=3)
+            k = np.clip(k, kmin, kmax)
+        return np.where(self.active, k, 1.0)
+
+    # ---------------------------------------------------------------- solve
+    def solve(self, volume_fraction, source=0.0, dt=None, source_slope=None):
+        """Solve for the pore pressure.
+
+        S = 0: the steady elliptic problem. S > 0: one implicit Euler step
+        of size ``dt`` from the current pressure.
+
+        Parameters
+        ----------
+        volume_fraction : float or array, shape (n_cells,)
+            Solid volume fraction phi, in (0, 1) on active cells.
+        source : float or array, shape (n_cells,)
+            s = -div u_s [1/time] per cell (volume of fluid expelled per unit
+            volume and time; positive under compaction).
+        dt : float, optional
+            Time step [time]; required when S > 0 anywhere.
+        source_slope : float or array, optional
+            s_p = d s / d p [1/(pressure time)], <= 0, treated implicitly.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_cells,)
+            Cell pressure [pressure] (0 in inactive cells).
+
+        Raises
+        ------
+        InputError
+            Bad fields (named), missing dt, or a problem with no fixed
+            pressure and no storage (pressure defined up to a constant).
+        RunFailed
+            The linear solve did not converge or gave non-finite values.
+        """
+        k = self.cell_permeability(volume_fraction)
+        s = self._cell_field(source, "source")
+        self._check_finite(s, "source")
+        sp_ = (np.zeros(self.n_cells) if source_slope is None
+               else self._cell_field(source_slope, "source_slope"))
+        self._check_finite(sp_, "source_slope")
+        if np.any(sp_[self.active] > 0):
+            raise InputError("source_slope must be <= 0 (a destabilising "
+                             "positive slope makes the problem ill-posed)")
+        transient = bool(np.any(self.storage[self.active] > 0))
+        if transient:
+            if dt is None or not (np.isfinite(dt) and dt > 0):
+                raise InputError(f"dt must be a positive time step when "
+                                 f"storage > 0, got {dt!r}")
+            s_dt = self.storage / dt
+        else:
+            s_dt = np.zeros(self.n_cells)
+
+        act = self.active
+        mu = self.viscosity
+        vol = self.cell_volumes
+        c1, c2 = self._c1, self._c2
+        # Transmissibility of faces with both cells active: harmonic average
+        # of k weighted by the normal distances (series resistance).
+        fi = np.flatnonzero(self._both_active)
+        t_int = self.face_areas[fi] / (
+            mu * (self._d1[fi] / k[c1[fi]] + self._d2[fi] / k[c2[fi]]))
+        # Fixed-pressure exterior faces of active cells.
+        ext = self._ext_active
+        fix = ext[self._kind[ext] == _FIXED]
+        t_fix = self.face_areas[fix] * k[c1[fix]] / (mu * self._d1[fix])
+        flx = ext[self._kind[ext] == _FLUX]
+        rf = self._ram_faces
+        if self._ram_kind == _FIXED:
+            t_ram = self.face_areas[rf] * k[self._ram_cell] / (mu * self._ram_d)
+        else:
+            t_ram = np.zeros(len(rf))
+        if not (len(fix) or (self._ram_kind == _FIXED and len(rf))
+                or transient or np.any(sp_[act] < 0)):
+            named = [n for n, c in self.boundaries.items()
+                     if isinstance(c, FixedPressure)]
+            raise InputError(
+                "no active FixedPressure boundary (" +
+                (", ".join(named) if named else "none given") +
+                "), no storage and no source_slope: the pressure is defined "
+                "only up to a constant; fix the pressure on the die exit")
+
+        n = self.n_cells
+        diag = (np.bincount(c1[fi], t_int, n) + np.bincount(c2[fi], t_int, n)
+                + np.bincount(c1[fix], t_fix, n)
+                + np.bincount(self._ram_cell, t_ram, n)
+                + vol * (s_dt - sp_))
+        rhs = (vol * (s + s_dt * self.pressure)
+               + np.bincount(c1[fix], t_fix * self._p_b[fix], n)
+               + np.bincount(c1[flx], self.face_areas[flx] * self._g_b[flx], n)
+               + np.bincount(self._ram_cell, t_ram * self._ram_p, n))
+        if self._ram_kind == _FLUX:
+            rhs += np.bincount(self._ram_cell,
+                               self.face_areas[rf] * self._ram_g, n)
+        diag = np.where(act, diag, 1.0)
+        rhs = np.where(act, rhs, 0.0)
+        off = np.zeros(len(self._interior))
+        pos = np.searchsorted(self._interior, fi)
+        off[pos] = -t_int
+        data = np.concatenate([off, off, diag])[self._perm]
+        matrix = sp.csr_matrix((data, self._indices, self._indptr),
+                               shape=(n, n))
+
+        if self.linear_solver == "fipy":
+            p = self._solve_fipy(k, s, sp_, dt, transient)
+        else:
+            p = self._solve_linear(matrix, rhs)
+        if not np.all(np.isfinite(p)):
+            raise RunFailed("Darcy solve produced non-finite pressures; "
+                            "check k_range, viscosity and dt")
+        self._p_old = self.pressure
+        self.pressure = np.where(act, p, 0.0)
+        self._solution = dict(k=k, phi=self._cell_field(volume_fraction, "v"),
+                              source=s, source_slope=sp_, s_dt=s_dt,
+                              fi=fi, t_int=t_int, fix=fix, t_fix=t_fix,
+                              flx=flx, t_ram=t_ram)
+        if transient:
+            self.time += dt
+        self.stats["solves"] += 1
+        self._grad = None
+        return self.pressure
+
+    def _solve_linear(self, matrix, rhs):
+        """CG preconditioned by an earlier matrix's LU or AMG hierarchy."""
+        norm_b = np.linalg.norm(rhs)
+        if norm_b == 0.0:
+            return np.zeros_like(rhs)
+        method = self.linear_solver
+        if method == "auto":
+            method = "direct" if self.n_cells <= _LU_MAX_CELLS else "amg"
+        pc = self._precond
+        if pc is not None and pc["method"] != method:
+            pc = None
+        if pc is not None and method == "direct" and np.array_equal(
+                pc["data"], matrix.data):
+            # Unchanged matrix: the factorisation solves it exactly.
+            return pc["lu"].solve(rhs)
+        if pc is None or pc["stale"]:
+            pc = self._build_preconditioner(matrix, method)
+            if method == "direct":
+                return pc["lu"].solve(rhs)
+        x0 = np.where(self.active, self.pressure, 0.0)
+        for attempt in range(2):
+            iterations = [0]
+
+            def count(_):
+                iterations[0] += 1
+
+            t0 = time.perf_counter()
+            p, info = spla.cg(matrix, rhs, x0=x0, rtol=self.rtol,
+                              atol=0.0, maxiter=500, M=pc["op"],
+                              callback=count)
+            elapsed = time.perf_counter() - t0
+            self.stats["iterations"] += iterations[0]
+            if info == 0 and np.all(np.isfinite(p)):
+                break
+            if attempt == 0:
+                pc = self._build_preconditioner(matrix, method)
+                if method == "direct":
+                    return pc["lu"].solve(rhs)
+        else:
+            raise RunFailed(f"Darcy CG did not converge to rtol={self.rtol} "
+                            f"in 500 iterations (info={info}); k may vary "
+                            f"too much within the mesh: narrow k_range")
+        if pc["fresh_its"] is None:
+            pc["fresh_its"] = iterations[0]
+            pc["t_it"] = elapsed / max(iterations[0], 1)
+        # Rebuild once the extra iterations a stale preconditioner has cost
+        # exceed what building a new one costs (within 2x of the optimum).
+        pc["extra"] += max(iterations[0] - pc["fresh_its"], 0) * pc["t_it"]
+        pc["stale"] = pc["extra"] > pc["setup_time"]
+        return p
+
+    def _build_preconditioner(self, matrix, method):
+        t0 = time.perf_counter()
+        if method == "direct":
+            lu = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A",
+                           diag_pivot_thresh=0.0,
+                           options={"SymmetricMode": True})
+            op = spla.LinearOperator(matrix.shape, matvec=lu.solve)
+            pc = {"lu": lu}
+        else:
+            import pyamg
+            ml = pyamg.ruge_stuben_solver(matrix)
+            op = ml.aspreconditioner(cycle="V")
+            pc = {"ml": ml}
+        pc.update(method=method, op=op, data=matrix.data.copy(),
+                  setup_time=time.perf_counter() - t0, fresh_its=None,
+                  t_it=0.0, extra=0.0, stale=False)
+        self._precond = pc
+        self.stats["rebuilds"] += 1
+        return pc
+
+    def _solve_fipy(self, k, s, s_p, dt, transient):
+        """The same problem through FiPy's terms and default solver."""
+        import fipy
+
+        if not self.active.all():
+            raise InputError("linear_solver='fipy' does not support inactive "
+                             "cells; use 'auto'")
+        fm = self._fipy.mesh
+        var = fipy.CellVariable(mesh=fm, value=self.pressure.copy())
+        coeff = fipy.FaceVariable(mesh=fm, value=0.0)
+        kf = np.zeros(len(self.face_areas))
+        fi = self._interior
+        c1, c2 = self._c1, self._c2
+        d = self._d1 + self._d2
+        kf[fi] = d[fi] / (self._d1[fi] / k[c1[fi]] + self._d2[fi] / k[c2[fi]])
+        ext = self._exterior
+        kf[ext] = k[c1[ext]]
+        coeff.setValue(kf / self.viscosity)
+        fix = ext[self._kind[ext] == _FIXED]
+        if len(fix):
+            faces = np.zeros(len(kf), bool)
+            faces[fix] = True
+            var.constrain(fipy.FaceVariable(mesh=fm, value=self._p_b),
+                          where=faces)
+        flux_faces = np.zeros(len(kf))
+        flx = ext[self._kind[ext] == _FLUX]
+        flux_faces[flx] = self._g_b[flx]
+        boundary_flux = fipy.FaceVariable(
+            mesh=fm, rank=1, value=flux_faces * self.face_normals.T)
+        eq = (fipy.DiffusionTerm(coeff=coeff)
+              + fipy.CellVariable(mesh=fm, value=s)
+              + fipy.ImplicitSourceTerm(coeff=fipy.CellVariable(
+                  mesh=fm, value=s_p))
+              + boundary_flux.divergence)
+        if transient:
+            eq = fipy.TransientTerm(
+                coeff=fipy.CellVariable(mesh=fm, value=self.storage)) == eq
+            eq.solve(var=var, dt=dt)
+        else:
+            eq = (eq == 0)
+            eq.solve(var=var)
+        return np.asarray(var.value, dtype=float).copy()
+
+    # -------------------------------------------------------------- outputs
+    def _need_solution(self):
+        if self._solution is None:
+            raise RunFailed("no pressure solved yet: call solve() first")
+        return self._solution
+
+    def face_pressure(self):
+        """Pore pressure [pressure] on every face (flux-continuous value).
+
+        Interior faces get the value that makes the two half-cell fluxes
+        equal; boundary faces their fixed value or the value their flux
+        implies; faces of inactive cells 0, ram faces per ram condition.
+        """
+        sol = self._need_solution()
+        p, k, mu = self.pressure, sol["k"], self.viscosity
+        c1, c2 = self._c1, self._c2
+        pf = np.zeros(len(self.face_areas))
+        fi = np.flatnonzero(self._both_active)
+        w1 = k[c1[fi]] / self._d1[fi]
+        w2 = k[c2[fi]] / self._d2[fi]
+        pf[fi] = (w1 * p[c1[fi]] + w2 * p[c2[fi]]) / (w1 + w2)
+        ext = self._ext_active
+        kind = self._kind[ext]
+        pc = p[c1[ext]]
+        pf[ext] = np.where(
+            kind == _FIXED, self._p_b[ext],
+            pc + np.where(kind == _FLUX, self._g_b[ext] * mu * self._d1[ext]
+                          / k[c1[ext]], 0.0))
+        rf, rc = self._ram_faces, self._ram_cell
+        if self._ram_kind == _FIXED:
+            pf[rf] = self._ram_p
+        else:
+            pf[rf] = p[rc] + self._ram_g * mu * self._ram_d / k[rc]
+        return pf
+
+    def gradient(self):
+        """Pressure gradient [pressure/length] at cell centres, (n_cells, 2).
+
+        Green-Gauss from :meth:`face_pressure`, so that the sum of
+        ``cell_volumes * gradient`` equals the boundary integral of p n: the
+        total drag on a fixed bed is the pressure drop times the area.
+        Inactive cells get 0.
+        """
+        if self._grad is None:
+            pf = self.face_pressure()
+            c1, c2 = self._c1, self._c2
+            vec = (pf * self.face_areas)[:, None] * self.face_normals
+            n = self.n_cells
+            g = np.empty((n, 2))
+            fi = self._interior
+            for j in range(2):
+                g[:, j] = (np.bincount(c1, vec[:, j], n)
+                           - np.bincount(c2[fi], vec[fi, j], n))
+            g /= self.cell_volumes[:, None]
+            g[~self.active] = 0.0
+            self._grad = g
+        return self._grad
+
+    def locate(self, points):
+        """Index of the cell containing each point (vectorised).
+
+        Parameters
+        ----------
+        points : array, shape (m, 2) or (m, 3)
+            Coordinates [length] (z ignored).
+
+        Returns
+        -------
+        numpy.ndarray of int, shape (m,)
+            Cell index; points outside the mesh get their nearest cell.
+        """
+        pts = np.asarray(points, dtype=float)[:, :2]
+        if self._tree is None:
+            self._tree = cKDTree(self.cell_centers)
+        cells, verts = self._fipy.cells, self._fipy.points
+        nvert = np.where(cells[:, 3] < 0, 3, 4)
+        result = np.full(len(pts), -1, dtype=np.int64)
+        todo = np.arange(len(pts))
+        nearest = None
+        for kq in (4, 16):
+            kq = min(kq, self.n_cells)
+            _, cand = self._tree.query(pts[todo], k=kq)
+            cand = cand.reshape(len(todo), kq)
+            if nearest is None:
+                nearest = cand[:, 0].copy()
+            for j in range(kq):
+                c = cand[:, j]
+                inside = np.ones(len(todo), dtype=bool)
+                for i in range(4):
+                    a = cells[c, i]
+                    b = np.where((i + 1) < nvert[c], cells[c, (i + 1) % 4],
+                                 cells[c, 0])
+                    valid = i < nvert[c]
+                    e = verts[b] - verts[a]
+                    r = pts[todo] - verts[a]
+                    cross = e[:, 0] * r[:, 1] - e[:, 1] * r[:, 0]
+                    tol = 1e-12 * (np.abs(e).sum(axis=1) ** 2)
+                    inside &= ~valid | (cross >= -tol)
+                hit = inside & (result[todo] < 0)
+                result[todo[hit]] = c[hit]
+            left = result[todo] < 0
+            todo, nearest = todo[left], nearest[left]
+            if len(todo) == 0:
+                break
+        result[todo] = nearest
+        return result
+
+    def gradient_at(self, points):
+        """Pressure gradient [pressure/length] at arbitrary points, (m, 2).
+
+        The gradient of the containing cell (piecewise constant, first
+        order); points outside the mesh take the nearest cell's value.
+        """
+        return self.gradient()[self.locate(points)]
+
+    def face_flux(self):
+        """Darcy volume flow [length^3/time] through every face.
+
+        Positive along :attr:`face_normals` (first to second cell; outward on
+        the boundary). Ram faces carry the flow out of the active region
+        along the face normal's sign convention too.
+        """
+        sol = self._need_solution()
+        p = self.pressure
+        c1, c2 = self._c1, self._c2
+        flow = np.zeros(len(self.face_areas))
+        fi = sol["fi"]
+        flow[fi] = sol["t_int"] * (p[c1[fi]] - p[c2[fi]])
+        fix, flx = sol["fix"], sol["flx"]
+        flow[fix] = sol["t_fix"] * (p[c1[fix]] - self._p_b[fix])
+        flow[flx] = -self.face_areas[flx] * self._g_b[flx]
+        rf = self._ram_faces
+        out = self._ram_outflow(sol)
+        flow[rf] = self._ram_sign * out
+        return flow
+
+    def _ram_outflow(self, sol):
+        rf, rc = self._ram_faces, self._ram_cell
+        if self._ram_kind == _FIXED:
+            return sol["t_ram"] * (self.pressure[rc] - self._ram_p)
+        return -self.face_areas[rf] * self._ram_g
+
+    def boundary_flow(self, name):
+        """Net fluid volume flow out through a named boundary [length^3/time].
+
+        Parameters
+        ----------
+        name : str
+            A boundary set of the mesh, or ``"ram"`` for the edge of the
+            active region. Faces of inactive cells do not count.
+
+        Returns
+        -------
+        float
+            Outward flow (negative for an inlet).
+        """
+        sol = self._need_solution()
+        if name == RAM:
+            return float(self._ram_outflow(sol).sum())
+        if name not in self.boundary_faces:
+            raise InputError(f"boundary {name!r} not found in mesh; named "
+                             f"boundaries: "
+                             f"{', '.join(sorted(self.boundary_faces))}")
+        faces = self.boundary_faces[name]
+        faces = faces[self.active[self._c1[faces]]]
+        return float(self.face_flux()[faces].sum())
+
+    def volume_balance(self):
+        """Terms of the fluid volume balance of the last solve.
+
+        Returns
+        -------
+        dict
+            ``outflow``: net outward flow over all exterior and ram faces;
+            ``production``: integral of (s + s_p p - S dp/dt) over active
+            cells [length^3/time]. They agree to solver tolerance.
+        """
+        sol = self._need_solution()
+        flow = self.face_flux()
+        ext = self._ext_active
+        out = flow[ext].sum() + self._ram_outflow(sol).sum()
+        a = self.active
+        v = self.cell_volumes
+        prod = np.sum((v * (sol["source"] + sol["source_slope"] * self.pressure
+                            - sol["s_dt"] * (self.pressure - self._p_old)))[a])
+        return {"outflow": float(out), "production": float(prod)}
+
+    def write(self, path):
+        """Write the cell fields through meshio (format from the suffix).
+
+        Fields: ``pore_pressure`` [pressure], ``pressure_gradient``
+        [pressure/length] (3 components, z = 0), ``volume_fraction``,
+        ``permeability`` [length^2], ``active`` (1/0). ``.vtu``, ``.vtk``
+        and ``.xdmf`` are readable by ParaView.
+        """
+        sol = self._need_solution()
+        grad = np.column_stack([self.gradient(), np.zeros(self.n_cells)])
+        fields = {"pore_pressure": self.pressure,
+                  "pressure_gradient": grad,
+                  "volume_fraction": sol["phi"],
+                  "permeability": sol["k"],
+                  "active": self.active.astype(float)}
+        blocks = [b for b in self.mesh.cells if b.type in ("quad", "triangle")]
+        bounds = np.cumsum([0] + [len(b.data) for b in blocks])
+        cell_data = {name: [v[bounds[i]:bounds[i + 1]]
+                            for i in range(len(blocks))]
+                     for name, v in fields.items()}
+        pts = np.asarray(self.mesh.points, float)
+        if pts.shape[1] == 2:
+            pts = np.column_stack([pts, np.zeros(len(pts))])
+        meshio.write(str(path), meshio.Mesh(
+            pts, [(b.type, b.data) for b in blocks], cell_data=cell_data))
