@@ -1,0 +1,138 @@
+"""Run directories written all-or-nothing, and progress reporting.
+
+A run writes into a hidden temporary directory beside the requested one and
+renames it into place only when it finished; a failed or interrupted run
+leaves nothing behind.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from pastex.errors import InputError
+
+
+class RunDirectory:
+    """Context manager for an output directory created atomically.
+
+    Parameters
+    ----------
+    target : path
+        Final directory.
+    overwrite : bool
+        Replace an existing non-empty ``target``.
+    """
+
+    def __init__(self, target, overwrite: bool = False):
+        self.target = Path(target)
+        self.overwrite = overwrite
+        if self.target.exists() and not self.target.is_dir():
+            raise InputError(f"--out {str(self.target)!r} exists and is not a directory")
+        if self.target.is_dir() and any(self.target.iterdir()) and not overwrite:
+            raise InputError(f"--out {str(self.target)!r} already holds files: "
+                             "choose another directory or pass --overwrite")
+        self.path: Path | None = None
+
+    def __enter__(self) -> Path:
+        parent = self.target.resolve().parent
+        parent.mkdir(parents=True, exist_ok=True)
+        self.path = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", dir=parent))
+        return self.path
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None:
+            shutil.rmtree(self.path, ignore_errors=True)
+            return False
+        if self.target.exists():
+            shutil.rmtree(self.target)
+        os.replace(self.path, self.target)
+        return False
+
+
+def write_json(path, data: dict) -> None:
+    """Write ``data`` as indented JSON (NaN/inf become null)."""
+    def clean(v):
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        if hasattr(v, "item"):  # numpy scalar
+            return clean(v.item())
+        return v
+    Path(path).write_text(json.dumps(clean(data), indent=2, allow_nan=False) + "\n")
+
+
+def write_csv(path, rows: list[dict]) -> None:
+    """Write a list of same-keyed dicts as CSV."""
+    if not rows:
+        Path(path).write_text("")
+        return
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in r.items()})
+
+
+class Progress:
+    """A one-line progress bar with ETA on stderr (silent when ``quiet``).
+
+    Parameters
+    ----------
+    total : float
+        Amount of work (steps, strain...).
+    label : str
+        Text before the bar.
+    quiet : bool
+        Print nothing.
+    min_interval : float
+        Seconds between redraws [s].
+    """
+
+    def __init__(self, total: float, label: str = "", quiet: bool = False,
+                 min_interval: float = 0.5):
+        self.total = float(total)
+        self.label = label
+        self.quiet = quiet
+        self.min_interval = min_interval
+        self.t0 = time.perf_counter()
+        self._last = -math.inf
+        self.tty = sys.stderr.isatty()
+
+    def update(self, done: float, note: str = "") -> None:
+        """Report ``done`` out of ``total``."""
+        if self.quiet:
+            return
+        now = time.perf_counter()
+        if now - self._last < (self.min_interval if self.tty else 10.0) and done < self.total:
+            return
+        self._last = now
+        frac = min(1.0, done / self.total) if self.total > 0 else 1.0
+        elapsed = now - self.t0
+        eta = elapsed * (1 - frac) / frac if frac > 0 else math.inf
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        msg = (f"{self.label} [{bar}] {100 * frac:5.1f}% elapsed {_hms(elapsed)} "
+               f"ETA {_hms(eta)} {note}")
+        end = "\r" if self.tty and frac < 1.0 else "\n"
+        print(msg.ljust(100), end=end, file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        """Finish the bar."""
+        self.update(self.total)
+
+
+def _hms(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "--:--"
+    s = int(seconds)
+    return f"{s // 3600:d}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60:02d}:{s % 60:02d}"

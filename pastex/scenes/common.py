@@ -1,0 +1,60 @@
+"""Case sections shared by the scenes: contact, lubrication, time."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pastex.case import param
+from pastex.engine.forcefield import LUBRICATION_KINDS, ContactModel, LubricationModel
+from pastex.errors import InputError
+
+
+@dataclass(frozen=True)
+class ContactSection:
+    """Contact springs (seed eqs. 2.3, 4.3): Hookean normal spring, tangential spring kt = 2/7 kn with a Coulomb cap, no damping."""
+
+    stiffness: float = param(1.0e4, "force/length", "normal spring constant kn", lo=0, lo_open=True)
+    friction: float = param(1.0, "-", "particle-particle Coulomb friction mu_p", lo=0)
+
+    def model(self, wall_friction: float | None = None) -> ContactModel:
+        return ContactModel(stiffness=self.stiffness, friction=self.friction,
+                            wall_friction=wall_friction)
+
+
+@dataclass(frozen=True)
+class LubricationSection:
+    """Pairwise lubrication (seed eqs. 2.2, 3.8-3.10)."""
+
+    viscosity: float = param(1.0, "force time/length^2", "fluid viscosity eta_f", lo=0, lo_open=True)
+    model: str = param("full", "-", "full: Kim & Karrila squeeze+shear+pump (seed eq. 3.9); "
+                       "simple: chapter-2 form (eq. 2.2); lammps_poly: LAMMPS lubricate/poly "
+                       "(comparison only); none: contacts only", choices=LUBRICATION_KINDS)
+    h_min: float = param(1.0e-3, "d_ij", "inner cutoff: gaps below it use h_min "
+                         "(d_ij = d_i d_j/(d_i + d_j))", lo=0, lo_open=True)
+    h_max: float = param(0.05, "d_ij", "outer cutoff: no lubrication beyond it", lo=0, lo_open=True)
+
+    def validate(self, prefix):
+        if self.h_min >= self.h_max:
+            raise InputError(f"{prefix}.h_min = {self.h_min} must be smaller than "
+                             f"{prefix}.h_max = {self.h_max}")
+
+    def as_model(self) -> LubricationModel:
+        return LubricationModel(viscosity=self.viscosity, h_min=self.h_min,
+                                h_max=self.h_max, kind=self.model)
+
+
+@dataclass(frozen=True)
+class TimeSection:
+    """Time step and particle mass; both derived from physics unless given (DESIGN section 2)."""
+
+    stokes_max: float = param(0.01, "-", "upper bound on St = rho gdot d^2/eta_f; sets the "
+                              "particle density when density is not given", lo=0, lo_open=True)
+    density: float | None = param(None, "mass/d^3", "particle density rho (default: the "
+                                  "largest that keeps St <= stokes_max)", lo=0, lo_open=True,
+                                  optional=True)
+    dt: float | None = param(None, "time", "time step (default: the stability limit; a "
+                             "larger value is refused)", lo=0, lo_open=True, optional=True)
+    contact_resolution: float = param(25.0, "-", "steps per contact time t_c = pi sqrt(m_eff/kn)",
+                                      lo=5.0)
+    lubrication_safety: float = param(0.5, "-", "fraction of the Gershgorin lubrication bound used",
+                                      lo=0, lo_open=True, hi=1.0)

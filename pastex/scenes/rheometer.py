@@ -1,0 +1,333 @@
+"""Rheometer scene: periodic simple shear of a bidisperse suspension.
+
+Seed chapters 2-4. A triclinic periodic box at fixed volume fraction is
+sheared at constant rate with Lees-Edwards boundaries (``fix deform ... xy
+erate ... remap v``); the tilt flips at +-0.5 (the seed's "mapped to -0.5").
+
+Protocols
+---------
+steady
+    shear at ``shear.rate`` for ``shear.strain``; averages over the part of
+    the run after ``shear.average_from`` (a fraction of the strain).
+reversal
+    shear for ``strain_forward``, stop for the time of ``rest_strain`` at the
+    old rate, then shear at ``-rate`` for ``strain_reverse`` (seed section
+    4.2). At cessation and at reversal the particle velocities are set to the
+    affine profile of the new rate and the spins to zero: the model has no
+    one-body drag toward the affine flow, so without the reset the new rate
+    only diffuses in from the periodic images over a strain of order
+    St (L/d)^2/eta_r. Samples after the reversal are log-spaced from
+    ``shear.reversal_resolution`` so the 1e-4 to 1e-3 strain transient is seen.
+
+Each step: velocity-Verlet (``fix nve/sphere``) -> box deformation ->
+pair forces (contacts + lubrication); every sample interval the stresses
+averaged over the interval are read from LAMMPS (``fix ave/time``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from pastex.case import param
+from pastex.errors import InputError, RunFailed
+from pastex.scenes.common import ContactSection, LubricationSection, TimeSection
+
+
+@dataclass(frozen=True)
+class RheometerParticles:
+    """The suspension: bidisperse spheres at a fixed volume fraction (seed: d and 1.4d, 1:1 by volume)."""
+
+    diameters: tuple[float, float] = param((1.0, 1.4), "d", "small and large diameters (the small one is the unit length d)", lo=0, lo_open=True)
+    basis: str = param("volume", "-", "whether small_share counts volume or number", choices=("volume", "number"))
+    small_share: float = param(0.5, "-", "share of small particles (by basis)", lo=0, hi=1)
+    volume_fraction: float = param(0.55, "-", "solid volume fraction phi", lo=0, hi=0.74, lo_open=True, hi_open=True)
+    count: int = param(500, "-", "number of particles", lo=10)
+
+    def validate(self, prefix):
+        if self.diameters[0] > self.diameters[1]:
+            raise InputError(f"{prefix}.diameters must list the small diameter first, got "
+                             f"{list(self.diameters)}")
+
+
+@dataclass(frozen=True)
+class ShearSection:
+    """Imposed simple shear and its protocol."""
+
+    rate: float = param(0.1, "1/time", "shear rate gdot (positive)", lo=0, lo_open=True)
+    protocol: str = param("steady", "-", "steady: constant rate; reversal: shear, stop, reverse (seed 4.2)", choices=("steady", "reversal"))
+    strain: float = param(3.0, "-", "total strain of a steady run", lo=0, lo_open=True)
+    average_from: float = param(0.5, "-", "steady averages use strains after this fraction of the run", lo=0, hi=1, hi_open=True)
+    strain_forward: float = param(6.0, "-", "reversal: strain sheared before stopping", lo=0, lo_open=True)
+    rest_strain: float = param(2.0, "-", "reversal: rest duration, as strain at the forward rate", lo=0)
+    strain_reverse: float = param(2.0, "-", "reversal: strain sheared after reversing", lo=0, lo_open=True)
+    samples_per_strain: int = param(100, "-", "stress samples (interval averages) per unit strain", lo=1)
+    reversal_resolution: float = param(1.0e-5, "-", "reversal: strain of the first sample interval after a rate change; intervals then double", lo=0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class OutputSection:
+    """What a run writes besides summary.json and timeseries.csv."""
+
+    dump_interval: float = param(0.0, "-", "strain between LAMMPS dump frames (OVITO); 0: no dumps", lo=0)
+    lammps_log: bool = param(False, "-", "keep LAMMPS's own log (log.lammps) in the output directory")
+
+
+@dataclass(frozen=True)
+class RheometerCase:
+    """A rheometer case (``scene = "rheometer"``)."""
+
+    scene_name: ClassVar[str] = "rheometer"
+    scene: str = param("rheometer", "-", "scene to run", choices=("rheometer",))
+    seed: int = param(1, "-", "random seed of the initial configuration", lo=0)
+    title: str = param("", "-", "free text copied to summary.json")
+    particles: RheometerParticles = field(default_factory=RheometerParticles)
+    contact: ContactSection = field(default_factory=ContactSection)
+    lubrication: LubricationSection = field(default_factory=LubricationSection)
+    shear: ShearSection = field(default_factory=ShearSection)
+    time: TimeSection = field(default_factory=TimeSection)
+    output: OutputSection = field(default_factory=OutputSection)
+
+
+# ---------------------------------------------------------------------------
+_PARTS = ("contact", "hydrodynamic", "kinetic", "pair_total")
+
+
+@dataclass
+class _Phase:
+    name: str
+    rate: float       # signed shear rate [1/time]
+    steps: int
+    intervals: list   # sample interval lengths [steps], summing to steps
+
+
+def time_step_plan(case: RheometerCase):
+    """The :class:`~pastex.engine.timestep.TimeStepPlan` of a rheometer case."""
+    from pastex.engine.timestep import plan_time_step
+
+    t = case.time
+    return plan_time_step(case.particles.diameters, case.contact.model(),
+                          case.lubrication.as_model(), case.shear.rate, t.stokes_max,
+                          density=t.density, dt=t.dt, contact_resolution=t.contact_resolution,
+                          lubrication_safety=t.lubrication_safety)
+
+
+def _phases(case: RheometerCase, steps_per_strain: float) -> list[_Phase]:
+    s = case.shear
+    coarse = max(1, int(round(steps_per_strain / s.samples_per_strain)))
+
+    def uniform(strain):
+        return [coarse] * max(1, int(round(strain * steps_per_strain / coarse)))
+
+    def logspaced(strain):
+        # fix ave/time needs each interval to start on a multiple of its length:
+        # lengths k, k, 2k, 4k, ... up to the largest k 2^m <= coarse do
+        k = max(1, int(round(s.reversal_resolution * steps_per_strain)))
+        top = k * 2 ** max(0, int(math.floor(math.log2(max(1, coarse // k)))))
+        total = max(1, int(round(strain * steps_per_strain)))
+        out, done = [], 0
+        while done < total:
+            out.append(k)
+            done += k
+            if k < top and done % (2 * k) == 0:
+                k *= 2
+        return out
+
+    if s.protocol == "steady":
+        iv = uniform(s.strain)
+        return [_Phase("shear", s.rate, sum(iv), iv)]
+    fw = uniform(s.strain_forward)
+    phases = [_Phase("forward", s.rate, sum(fw), fw)]
+    if s.rest_strain > 0:
+        rest = logspaced(s.rest_strain)
+        phases.append(_Phase("rest", 0.0, sum(rest), rest))
+    rv = logspaced(s.strain_reverse)
+    phases.append(_Phase("reverse", -s.rate, sum(rv), rv))
+    return phases
+
+
+def run(case: RheometerCase, out_dir: Path, quiet: bool = False) -> dict:
+    """Run a rheometer case, writing its outputs into ``out_dir``.
+
+    Returns
+    -------
+    dict
+        The summary (also written to ``out_dir/summary.json``).
+    """
+    from lammps import LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR
+
+    from pastex.engine.engine import ParticleEngine
+    from pastex.engine.packing import bidisperse_counts, build_packing
+    from pastex.output import Progress, write_csv, write_json
+
+    t_start = time.perf_counter()
+    plan = time_step_plan(case)
+    if not quiet:
+        print(f"pastex rheometer: {plan.describe()}", flush=True)
+        for w in plan.warnings:
+            print(f"pastex rheometer: warning: {w}", flush=True)
+    p = case.particles
+    rng = np.random.default_rng(case.seed)
+    counts = bidisperse_counts(p.count, p.diameters, p.small_share, p.basis)
+    log = out_dir / "log.lammps" if case.output.lammps_log else None
+    eng = ParticleEngine(log=log)
+    try:
+        edge = build_packing(eng, counts, p.diameters, p.volume_fraction,
+                             case.contact.stiffness, plan.density, rng)
+        volume = edge**3
+        phi = (counts[0] * p.diameters[0] ** 3 + counts[1] * p.diameters[1] ** 3) * math.pi / 6 / volume
+        eng.set_force_field(case.contact.model(), case.lubrication.as_model(),
+                            {1: p.diameters[0], 2: p.diameters[1]})
+        comp = eng.stress_computes()
+        eng.commands([f"timestep {plan.dt:.17g}", "fix pastex_nve all nve/sphere",
+                      "thermo_style custom step", "thermo 0"])
+        phases = _phases(case, plan.steps_per_strain)
+        total_steps = sum(ph.steps for ph in phases)
+        prog = Progress(total_steps, "rheometer", quiet=quiet)
+        rows = []
+        strain = 0.0
+        t_sim = 0.0
+        done = 0
+        values = " ".join(f"c_{comp[k]}[*]" for k in _PARTS)
+        for ph in phases:
+            # new rate: affine velocities and zero spins (see module docstring)
+            eng.commands(["reset_timestep 0",
+                          f"velocity all ramp vx {-0.5 * ph.rate * edge:.17g} "
+                          f"{0.5 * ph.rate * edge:.17g} y 0 {edge:.17g} sum no units box",
+                          "velocity all set NULL 0 0 sum no units box",
+                          "set group all omega 0 0 0"])
+            if ph.rate != 0.0:
+                eng.command(f"fix pastex_def all deform 1 xy erate {ph.rate:.17g} remap v flip yes")
+            if case.output.dump_interval > 0:
+                every = max(1, int(round(case.output.dump_interval * plan.steps_per_strain)))
+                eng.command(f"dump pastex_dump all custom {every} {out_dir / f'particles_{ph.name}.lammpstrj'} "
+                            "id type radius x y z vx vy vz omegax omegay omegaz")
+            phase_strain = 0.0
+            for k in ph.intervals:
+                eng.command(f"fix pastex_avg all ave/time 1 {k} {k} {values}")
+                eng.run(k)
+                vec = np.array([eng.lmp.extract_fix("pastex_avg", LMP_STYLE_GLOBAL,
+                                                    LMP_TYPE_VECTOR, i) for i in range(6 * len(_PARTS))])
+                eng.command("unfix pastex_avg")
+                if not np.all(np.isfinite(vec)):
+                    raise RunFailed(f"non-finite stress at strain {strain:.4g}: the run is "
+                                    "unstable; lower time.dt or time.lubrication_safety")
+                dstrain = ph.rate * k * plan.dt
+                strain += dstrain
+                phase_strain += abs(dstrain)
+                t_sim += k * plan.dt
+                done += k
+                rows.append(_row(ph, strain, phase_strain, t_sim, vec, case.lubrication.viscosity))
+                prog.update(done, f"strain {strain:.3g}")
+            if ph.rate != 0.0:
+                eng.command("unfix pastex_def")
+            if case.output.dump_interval > 0:
+                eng.command("undump pastex_dump")
+        prog.close()
+        n_particles = eng.natoms
+    finally:
+        eng.close()
+    summary = summarize(case, plan, rows, phi, n_particles, total_steps)
+    summary["wall_time_s"] = time.perf_counter() - t_start
+    write_csv(out_dir / "timeseries.csv", rows)
+    write_json(out_dir / "summary.json", summary)
+    return summary
+
+
+def _row(ph: _Phase, strain, phase_strain, t, vec, eta) -> dict:
+    from pastex.engine.engine import voigt_to_tensor
+
+    parts = {name: voigt_to_tensor(vec[6 * i:6 * i + 6]) for i, name in enumerate(_PARTS)}
+    total = parts["contact"] + parts["hydrodynamic"] + parts["kinetic"]
+    row = {"phase": ph.name, "strain": strain, "phase_strain": phase_strain, "time": t,
+           "shear_rate": ph.rate}
+    for name in ("contact", "hydrodynamic", "kinetic"):
+        row[f"{name}_shear_stress"] = parts[name][0, 1]
+    row["shear_stress"] = total[0, 1]
+    for name in ("contact", "hydrodynamic", "kinetic"):
+        row[f"{name}_pressure"] = -np.trace(parts[name]) / 3.0
+    row["pressure"] = -np.trace(total) / 3.0
+    row["first_normal_difference"] = total[0, 0] - total[1, 1]
+    row["pair_virial_residual"] = float(np.abs(parts["contact"] + parts["hydrodynamic"]
+                                               - parts["pair_total"]).max())
+    row["relative_viscosity"] = total[0, 1] / (eta * ph.rate) if ph.rate else math.nan
+    return row
+
+
+def _block_mean(x: np.ndarray, blocks: int = 8):
+    """Mean and its standard error from block averages."""
+    x = np.asarray(x, float)
+    if x.size < 2 * blocks:
+        return float(x.mean()), math.nan
+    b = np.array([c.mean() for c in np.array_split(x, blocks)])
+    return float(x.mean()), float(b.std(ddof=1) / math.sqrt(blocks))
+
+
+def summarize(case, plan, rows, phi, n_particles, steps) -> dict:
+    """Steady-state averages (and reversal figures) from the time series."""
+    s = case.shear
+    steady_phase = "shear" if s.protocol == "steady" else "forward"
+    r = [x for x in rows if x["phase"] == steady_phase]
+    start = s.average_from * (r[-1]["phase_strain"] if r else 0.0)
+    r = [x for x in r if x["phase_strain"] > start] or r[-1:]
+    col = {k: np.array([x[k] for x in r]) for k in r[0]} if r else {}
+    eta = case.lubrication.viscosity
+    tau, tau_err = _block_mean(col["shear_stress"])
+    tau_c, _ = _block_mean(col["contact_shear_stress"])
+    tau_h, _ = _block_mean(col["hydrodynamic_shear_stress"])
+    pres, _ = _block_mean(col["pressure"])
+    out = {
+        "scene": "rheometer",
+        "title": case.title,
+        "protocol": s.protocol,
+        "volume_fraction": phi,
+        "shear_rate": s.rate,
+        "stokes_number": plan.stokes_number,
+        "reduced_shear_rate": plan.reduced_shear_rate,
+        "viscous_number": eta * s.rate / pres if pres > 0 else math.nan,
+        "relative_viscosity": tau / (eta * s.rate),
+        "relative_viscosity_stderr": tau_err / (eta * s.rate),
+        "contact_shear_fraction": tau_c / tau if tau else math.nan,
+        "hydrodynamic_shear_stress": tau_h,
+        "contact_shear_stress": tau_c,
+        "shear_stress": tau,
+        "stress_ratio": tau / pres if pres else math.nan,
+        "particle_pressure": pres,
+        "averaged_strain": [float(r[0]["phase_strain"]), float(r[-1]["phase_strain"])],
+        "n_particles": n_particles,
+        "steps": steps,
+        "time_step": plan.dt,
+        "time_step_limits": {"contact": plan.dt_contact, "lubrication": plan.dt_lubrication},
+        "density": plan.density,
+        "lubrication_model": case.lubrication.model,
+        "h_min": case.lubrication.h_min,
+        "h_max": case.lubrication.h_max,
+        "max_pair_virial_residual": float(max(x["pair_virial_residual"] for x in rows)),
+    }
+    if s.protocol == "reversal":
+        out.update(_reversal_figures(rows, tau_h))
+    return out
+
+
+def _reversal_figures(rows, tau_h_steady: float) -> dict:
+    """Hydrodynamic-stress transient after reversal (seed section 4.3.2)."""
+    rv = [x for x in rows if x["phase"] == "reverse"]
+    g = np.array([x["phase_strain"] for x in rv])
+    # after reversal the rate is negative: compare magnitudes with the steady value
+    th = -np.array([x["hydrodynamic_shear_stress"] for x in rv])
+    tc = -np.array([x["contact_shear_stress"] for x in rv])
+    ratio = th / tau_h_steady
+    i_peak = int(np.argmax(ratio))
+    recovered = np.flatnonzero(ratio >= 1.0)
+    return {
+        "reversal_hydrodynamic_peak_ratio": float(ratio[i_peak]),
+        "reversal_hydrodynamic_peak_strain": float(g[i_peak]),
+        "reversal_hydrodynamic_recovery_strain": float(g[recovered[0]]) if recovered.size else math.nan,
+        "reversal_first_sample_ratio": float(ratio[0]),
+        "reversal_contact_stress_initial": float(tc[0]),
+    }
