@@ -118,8 +118,10 @@ def pair_commands(contact: ContactModel, lubrication: LubricationModel,
     Returns
     -------
     list of str
-        ``pair_style``, ``pair_coeff`` and ``neigh_modify`` commands. For the
-        plugin kinds the plugin must already be loaded (see
+        ``pair_style``, ``pair_coeff`` and ``neigh_modify`` commands, and
+        for ``lammps_poly`` a leading ``newton off on`` (pair off, bond
+        unchanged), which lubricate/poly requires. For the plugin kinds the
+        plugin must already be loaded (see
         :func:`pastex.engine.plugin.load_commands`).
     """
     types = sorted(type_diameters)
@@ -129,8 +131,10 @@ def pair_commands(contact: ContactModel, lubrication: LubricationModel,
         cmds = ["pair_style granular"]
         prefix = ""
     elif kind == "lammps_poly":
-        # flaglog=1, flagfld=0; cutoffs set per type pair below
-        cmds = [f"pair_style hybrid/overlay granular lubricate/poly "
+        # flaglog=1, flagfld=0; cutoffs set per type pair below; lubricate/poly
+        # refuses to run with newton pair on
+        cmds = ["newton off on",
+                f"pair_style hybrid/overlay granular lubricate/poly "
                 f"{lubrication.viscosity:.17g} 1 0 0.0 0.0 1 0"]
         prefix = "granular "
     else:

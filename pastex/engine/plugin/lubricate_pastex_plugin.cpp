@@ -1,0 +1,56 @@
+/* ----------------------------------------------------------------------
+   pastex: registration of pair style lubricate/pastex as a LAMMPS plugin.
+
+   The lammps wheel ships no lammpsplugin.h, so the C interface that
+   LAMMPS's "plugin load" expects is declared here; its layout must match
+   src/PLUGIN/lammpsplugin.h of LAMMPS (stable since 2021).
+------------------------------------------------------------------------- */
+
+#include "lammps.h"
+#include "pair_lubricate_pastex.h"
+
+extern "C" {
+typedef void *(lammpsplugin_factory1)(void *);
+typedef void *(lammpsplugin_factory2)(void *, int, char **);
+
+typedef struct {
+  const char *version;
+  const char *style;
+  const char *name;
+  const char *info;
+  const char *author;
+  union {
+    lammpsplugin_factory1 *v1;
+    lammpsplugin_factory2 *v2;
+  } creator;
+  void *handle;
+} lammpsplugin_t;
+
+typedef void (*lammpsplugin_regfunc)(lammpsplugin_t *, void *);
+
+void lammpsplugin_init(void *lmp, void *handle, void *regfunc);
+}
+
+using namespace LAMMPS_NS;
+
+static Pair *lubricate_pastex_creator(LAMMPS *lmp)
+{
+  return new PairLubricatePastex(lmp);
+}
+
+extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
+{
+  lammpsplugin_t plugin;
+  lammpsplugin_regfunc register_plugin = (lammpsplugin_regfunc) regfunc;
+
+  // the running LAMMPS's own version string: the plugin is built per
+  // LAMMPS version by pastex.engine.plugin, so they always agree
+  plugin.version = ((LAMMPS *) lmp)->version;
+  plugin.style = "pair";
+  plugin.name = "lubricate/pastex";
+  plugin.info = "pastex pairwise lubrication (squeeze, shear, pump), symmetric in the gap";
+  plugin.author = "pastex developers";
+  plugin.creator.v1 = (lammpsplugin_factory1 *) &lubricate_pastex_creator;
+  plugin.handle = handle;
+  (*register_plugin)(&plugin, lmp);
+}

@@ -1,0 +1,390 @@
+/* ----------------------------------------------------------------------
+   pastex: pairwise lubrication between unequal spheres, a LAMMPS plugin.
+
+   pair_style lubricate/pastex eta_f h_min h_max full|simple
+   pair_coeff I J [cutoff]
+
+   For each pair (i, j) with n = (x_i - x_j)/r, gap h = r - a_i - a_j,
+   d_ij = 2 a_i a_j/(a_i + a_j) and h < h_max d_ij:
+     h_eff = max(h, h_min d_ij)               (seed eq. 3.10)
+     xi    = 2 h_eff / (a_i + a_j)            symmetric gap (Jeffrey & Onishi 1984)
+     dv    = v_i - v_j - (a_i w_i + a_j w_j) x n   surface velocity difference
+     F_i   = -6 pi eta [A_sq (dv.n) n + A_sh (dv - (dv.n) n)],   F_j = -F_i
+     T_i   = (-a_i n) x F_i - 8 pi eta A_pu,i (w_i - w_j)_t
+     T_j   = ( a_j n) x F_j - 8 pi eta A_pu,j (w_j - w_i)_t
+   full   (seed eq. 3.8-3.9, written in xi; beta = a_j/a_i):
+     A_sq = a_i [2 b^2/(1+b)^3 / xi + b(1+7b+b^2)/(5(1+b)^3) ln(1/xi)
+                 + (1+18b-29b^2+18b^3+b^4)/(42(1+b)^3) xi ln(1/xi)]
+     A_sh = a_i [4b(2+b+2b^2)/(15(1+b)^3) ln(1/xi)
+                 + 2(16-45b+58b^2-45b^3+16b^4)/(375(1+b)^3) xi ln(1/xi)]
+     A_pu,i = a_i^3 [b(4+b)/(10(1+b)^2) ln(1/xi)
+                 + (32-33b+83b^2+43b^3)/(250(1+b)^3) xi ln(1/xi)]
+     A_sq and A_sh are symmetric in (a_i, a_j): one force serves both
+     particles (this is what LAMMPS's lubricate/poly misses, lammps #1933,
+     because it expands in h/a_i). A_pu,j is A_pu,i with i and j swapped.
+   simple (seed eq. 2.2):
+     A_sq = d_ij^2 / (4 h_eff)
+     A_sh = (2 d_ij / 15)(1 + d_ij/(d_i+d_j) + ((d_i-d_j)/(d_i+d_j))^2) ln(1/xi)
+     no pump term.
+
+   The derivation, units and the differences from the seed's printed
+   formulas are in docs/lubrication.md of pastex.
+------------------------------------------------------------------------- */
+
+#include "pair_lubricate_pastex.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "error.h"
+#include "force.h"
+#include "memory.h"
+#include "neigh_list.h"
+#include "neighbor.h"
+#include "utils.h"
+
+#include <cmath>
+#include <cstring>
+#include <mpi.h>
+
+using namespace LAMMPS_NS;
+
+static constexpr double PASTEX_PI = 3.14159265358979323846;
+
+/* ---------------------------------------------------------------------- */
+
+PairLubricatePastex::PairLubricatePastex(LAMMPS *lmp) : Pair(lmp)
+{
+  single_enable = 0;
+  restartinfo = 0;
+  writedata = 0;
+  one_coeff = 0;
+  eta = hmin = hmax = 0.0;
+  model = FULL;
+  cut_user = nullptr;
+  maxrad = nullptr;
+  table = nullptr;
+}
+
+/* ---------------------------------------------------------------------- */
+
+PairLubricatePastex::~PairLubricatePastex()
+{
+  if (allocated) {
+    memory->destroy(setflag);
+    memory->destroy(cutsq);
+    memory->destroy(cut_user);
+    memory->destroy(maxrad);
+    int n = atom->ntypes + 1;
+    for (int i = 0; i < n; i++) delete[] table[i];
+    delete[] table;
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairLubricatePastex::allocate()
+{
+  allocated = 1;
+  const int n = atom->ntypes + 1;
+  memory->create(setflag, n, n, "pair:setflag");
+  memory->create(cutsq, n, n, "pair:cutsq");
+  memory->create(cut_user, n, n, "pair:cut_user");
+  memory->create(maxrad, n, "pair:maxrad");
+  table = new Coeffs *[n];
+  for (int i = 0; i < n; i++) table[i] = new Coeffs[n];
+  for (int i = 0; i < n; i++)
+    for (int j = 0; j < n; j++) {
+      setflag[i][j] = 0;
+      cut_user[i][j] = 0.0;
+    }
+}
+
+/* ----------------------------------------------------------------------
+   pair_style lubricate/pastex eta_f h_min h_max full|simple
+------------------------------------------------------------------------- */
+
+void PairLubricatePastex::settings(int narg, char **arg)
+{
+  if (narg != 4)
+    error->all(FLERR,
+               "Illegal pair_style lubricate/pastex command: "
+               "expected eta_f h_min h_max full|simple");
+  eta = utils::numeric(FLERR, arg[0], false, lmp);
+  hmin = utils::numeric(FLERR, arg[1], false, lmp);
+  hmax = utils::numeric(FLERR, arg[2], false, lmp);
+  if (strcmp(arg[3], "full") == 0)
+    model = FULL;
+  else if (strcmp(arg[3], "simple") == 0)
+    model = SIMPLE;
+  else
+    error->all(FLERR, "Pair lubricate/pastex model must be 'full' or 'simple', not '{}'", arg[3]);
+  if (eta <= 0.0) error->all(FLERR, "Pair lubricate/pastex: eta_f must be > 0");
+  if (hmin <= 0.0) error->all(FLERR, "Pair lubricate/pastex: h_min must be > 0");
+  if (hmax <= hmin) error->all(FLERR, "Pair lubricate/pastex: h_max must be > h_min");
+  // xi = 2 h/(a_i+a_j) <= h/d_ij * d_ij*2/(a_i+a_j) <= h_max: keep ln(1/xi) > 0
+  if (hmax >= 1.0) error->all(FLERR, "Pair lubricate/pastex: h_max must be < 1 (units of d_ij)");
+}
+
+/* ----------------------------------------------------------------------
+   pair_coeff I J [cutoff]; cutoff (absolute centre distance) only widens
+   the automatic cutoff, e.g. for types that have no atoms yet at init
+------------------------------------------------------------------------- */
+
+void PairLubricatePastex::coeff(int narg, char **arg)
+{
+  if (narg != 2 && narg != 3)
+    error->all(FLERR, "Incorrect args for pair coefficients: pair_coeff I J [cutoff]");
+  if (!allocated) allocate();
+
+  int ilo, ihi, jlo, jhi;
+  utils::bounds(FLERR, arg[0], 1, atom->ntypes, ilo, ihi, error);
+  utils::bounds(FLERR, arg[1], 1, atom->ntypes, jlo, jhi, error);
+  double cut_one = 0.0;
+  if (narg == 3) cut_one = utils::numeric(FLERR, arg[2], false, lmp);
+
+  int count = 0;
+  for (int i = ilo; i <= ihi; i++) {
+    for (int j = MAX(jlo, i); j <= jhi; j++) {
+      cut_user[i][j] = cut_one;
+      setflag[i][j] = 1;
+      count++;
+    }
+  }
+  if (count == 0) error->all(FLERR, "Incorrect args for pair coefficients");
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairLubricatePastex::init_style()
+{
+  if (!atom->radius_flag || !atom->omega_flag || !atom->torque_flag)
+    error->all(FLERR, "Pair lubricate/pastex requires atom_style sphere (radius, omega, torque)");
+  if (comm->ghost_velocity == 0)
+    error->all(FLERR, "Pair lubricate/pastex requires ghost velocities: use comm_modify vel yes");
+
+  neighbor->add_request(this);    // half list, newton on or off
+  type_radii();
+}
+
+/* ----------------------------------------------------------------------
+   largest radius of every type over all processors; the
+   coefficients for the largest radii are tabulated: in the usual case of
+   one radius per type the inner loop then does no rational algebra, and a
+   pair whose radii differ from the table's is computed on the fly
+------------------------------------------------------------------------- */
+
+void PairLubricatePastex::type_radii()
+{
+  const int ntypes = atom->ntypes;
+  double *lmax = new double[ntypes + 1];
+  for (int t = 0; t <= ntypes; t++) lmax[t] = 0.0;
+  const double *radius = atom->radius;
+  const int *type = atom->type;
+  for (int i = 0; i < atom->nlocal; i++) lmax[type[i]] = MAX(lmax[type[i]], radius[i]);
+  MPI_Allreduce(lmax, maxrad, ntypes + 1, MPI_DOUBLE, MPI_MAX, world);
+  delete[] lmax;
+
+  for (int i = 1; i <= ntypes; i++)
+    for (int j = 1; j <= ntypes; j++) {
+      if (maxrad[i] > 0.0 && maxrad[j] > 0.0) {
+        pair_coeffs(maxrad[i], maxrad[j], model, table[i][j]);
+      } else {
+        table[i][j].ri = table[i][j].rj = -1.0;    // never matches: computed per pair
+      }
+    }
+}
+
+/* ----------------------------------------------------------------------
+   cutoff: largest radii of both types plus h_max d_ij of those radii
+   (d_ij grows with either radius, so this bounds every pair of the types)
+------------------------------------------------------------------------- */
+
+double PairLubricatePastex::init_one(int i, int j)
+{
+  if (setflag[i][j] == 0) error->all(FLERR, "All pair lubricate/pastex coeffs are not set");
+  const double ri = maxrad[i], rj = maxrad[j];
+  double cut = 0.0;
+  if (ri > 0.0 && rj > 0.0) cut = ri + rj + hmax * 2.0 * ri * rj / (ri + rj);
+  cut = MAX(cut, cut_user[i][j]);
+  cut_user[j][i] = cut_user[i][j];
+  return cut;
+}
+
+/* ----------------------------------------------------------------------
+   resistance coefficients of one pair in terms of s = a_i + a_j and
+   p = a_i a_j, which makes the symmetry of A_sq and A_sh explicit:
+     2 a_i b^2/(1+b)^3 / xi             = p^2 / (s^2 h)
+     a_i b(1+7b+b^2)/(5(1+b)^3)         = p (s^2 + 5p) / (5 s^3)
+     a_i (1+18b-29b^2+18b^3+b^4)/(1+b)^3 = (s^4 + 14 s^2 p - 63 p^2) / s^3
+     a_i 4b(2+b+2b^2)/(15(1+b)^3)        = 4 p (2 s^2 - 3 p) / (15 s^3)
+     a_i (16-45b+58b^2-45b^3+16b^4)/(1+b)^3 = (16 s^4 - 109 s^2 p + 180 p^2)/s^3
+------------------------------------------------------------------------- */
+
+void PairLubricatePastex::pair_coeffs(double ri, double rj, int model, Coeffs &c)
+{
+  c.ri = ri;
+  c.rj = rj;
+  const double s = ri + rj;
+  const double p = ri * rj;
+  const double s2 = s * s;
+  const double is3 = 1.0 / (s2 * s);
+  c.dij = 2.0 * p / s;
+  c.inv_radsum2 = 2.0 / s;
+  if (model == FULL) {
+    // seed eq. 3.9a, Jeffrey & Onishi (1984) X^A_11 near-field form
+    c.sq0 = p * p / s2;
+    c.sq1 = p * (s2 + 5.0 * p) * is3 / 5.0;
+    c.sq2 = (s2 * s2 + 14.0 * s2 * p - 63.0 * p * p) * is3 / 42.0;
+    // seed eq. 3.9b, Jeffrey & Onishi (1984) Y^A_11
+    c.sh1 = 4.0 * p * (2.0 * s2 - 3.0 * p) * is3 / 15.0;
+    c.sh2 = 2.0 * (16.0 * s2 * s2 - 109.0 * s2 * p + 180.0 * p * p) * is3 / 375.0;
+    // seed eq. 3.9c, from each particle's own side (not symmetric)
+    const double ri3 = ri * ri * ri, rj3 = rj * rj * rj;
+    c.pui1 = ri3 * rj * (4.0 * ri + rj) / (10.0 * s2);
+    c.pui2 = ri3 * (32.0 * ri3 - 33.0 * ri * ri * rj + 83.0 * ri * rj * rj + 43.0 * rj3) * is3 / 250.0;
+    c.puj1 = rj3 * ri * (4.0 * rj + ri) / (10.0 * s2);
+    c.puj2 = rj3 * (32.0 * rj3 - 33.0 * rj * rj * ri + 83.0 * rj * ri * ri + 43.0 * ri3) * is3 / 250.0;
+  } else {
+    // seed eq. 2.2 with d = 2a: (3 pi eta d_ij^2/2)/h = 6 pi eta (d_ij^2/4)/h
+    const double di = 2.0 * ri, dj = 2.0 * rj;
+    const double q = (di - dj) / (di + dj);
+    c.sq0 = 0.25 * c.dij * c.dij;
+    c.sq1 = c.sq2 = 0.0;
+    // (4 pi eta d_ij/5)(...) = 6 pi eta (2 d_ij/15)(...)
+    c.sh1 = (2.0 / 15.0) * c.dij * (1.0 + c.dij / (di + dj) + q * q);
+    c.sh2 = 0.0;
+    c.pui1 = c.pui2 = c.puj1 = c.puj2 = 0.0;
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairLubricatePastex::compute(int eflag, int vflag)
+{
+  ev_init(eflag, vflag);
+
+  double **x = atom->x;
+  double **v = atom->v;
+  double **f = atom->f;
+  double **omega = atom->omega;
+  double **torque = atom->torque;
+  const double *radius = atom->radius;
+  const int *type = atom->type;
+  const int nlocal = atom->nlocal;
+  const int newton_pair = force->newton_pair;
+
+  const int inum = list->inum;
+  const int *ilist = list->ilist;
+  const int *numneigh = list->numneigh;
+  int **firstneigh = list->firstneigh;
+
+  const double six_pi_eta = 6.0 * PASTEX_PI * eta;
+  const double eight_pi_eta = 8.0 * PASTEX_PI * eta;
+  const bool pump = (model == FULL);
+  Coeffs cpair;
+
+  for (int ii = 0; ii < inum; ii++) {
+    const int i = ilist[ii];
+    const double xi0 = x[i][0], xi1 = x[i][1], xi2 = x[i][2];
+    const double radi = radius[i];
+    const int itype = type[i];
+    const int *jlist = firstneigh[i];
+    const int jnum = numneigh[i];
+    const double *cutsqi = cutsq[itype];
+
+    for (int jj = 0; jj < jnum; jj++) {
+      const int j = jlist[jj] & NEIGHMASK;
+      const double delx = xi0 - x[j][0];
+      const double dely = xi1 - x[j][1];
+      const double delz = xi2 - x[j][2];
+      const double rsq = delx * delx + dely * dely + delz * delz;
+      const int jtype = type[j];
+      if (rsq >= cutsqi[jtype]) continue;
+
+      const double radj = radius[j];
+      const double radsum = radi + radj;
+      // cheap reject before the sqrt: r >= a_i + a_j + h_max d_ij
+      const double dij = 2.0 * radi * radj / radsum;
+      const double rout = radsum + hmax * dij;
+      if (rsq >= rout * rout) continue;
+
+      const Coeffs *c = &table[itype][jtype];
+      if (radi != c->ri || radj != c->rj) {
+        pair_coeffs(radi, radj, model, cpair);
+        c = &cpair;
+      }
+
+      const double r = sqrt(rsq);
+      const double rinv = 1.0 / r;
+      const double nx = delx * rinv, ny = dely * rinv, nz = delz * rinv;
+      double h = r - radsum;
+      const double hfloor = hmin * dij;
+      if (h < hfloor) h = hfloor;    // seed eq. 3.10
+      const double xi = h * c->inv_radsum2;
+      const double lnxi = -log(xi);    // ln(1/xi) > 0 since xi < h_max < 1
+
+      const double asq = c->sq0 / h + (c->sq1 + c->sq2 * xi) * lnxi;
+      const double ash = (c->sh1 + c->sh2 * xi) * lnxi;
+
+      // surface velocity difference at the point of closest approach:
+      // v_i + w_i x (-a_i n) - v_j - w_j x (a_j n) = dv_c - (a_i w_i + a_j w_j) x n
+      const double *vi = v[i], *vj = v[j], *wi = omega[i], *wj = omega[j];
+      const double wsx = radi * wi[0] + radj * wj[0];
+      const double wsy = radi * wi[1] + radj * wj[1];
+      const double wsz = radi * wi[2] + radj * wj[2];
+      const double dvx = vi[0] - vj[0] - (wsy * nz - wsz * ny);
+      const double dvy = vi[1] - vj[1] - (wsz * nx - wsx * nz);
+      const double dvz = vi[2] - vj[2] - (wsx * ny - wsy * nx);
+      const double dvn = dvx * nx + dvy * ny + dvz * nz;
+
+      // F_i = -6 pi eta [A_sq dv_n n + A_sh (dv - dv_n n)]  (seed eq. 3.8a)
+      const double cn = -six_pi_eta * (asq - ash) * dvn;
+      const double ct = -six_pi_eta * ash;
+      const double fx = cn * nx + ct * dvx;
+      const double fy = cn * ny + ct * dvy;
+      const double fz = cn * nz + ct * dvz;
+
+      // both forces act at the surfaces: T_i = -a_i n x F_i, T_j = -a_j n x F_i
+      const double tx = ny * fz - nz * fy;
+      const double ty = nz * fx - nx * fz;
+      const double tz = nx * fy - ny * fx;
+
+      f[i][0] += fx;
+      f[i][1] += fy;
+      f[i][2] += fz;
+      double *ti = torque[i];
+      ti[0] -= radi * tx;
+      ti[1] -= radi * ty;
+      ti[2] -= radi * tz;
+
+      double pwx = 0.0, pwy = 0.0, pwz = 0.0, pi_c = 0.0, pj_c = 0.0;
+      if (pump) {
+        // pump: resists relative rotation about axes normal to n (seed eq. 3.8b)
+        const double dwx = wi[0] - wj[0], dwy = wi[1] - wj[1], dwz = wi[2] - wj[2];
+        const double dwn = dwx * nx + dwy * ny + dwz * nz;
+        pwx = dwx - dwn * nx;
+        pwy = dwy - dwn * ny;
+        pwz = dwz - dwn * nz;
+        pi_c = eight_pi_eta * (c->pui1 + c->pui2 * xi) * lnxi;
+        pj_c = eight_pi_eta * (c->puj1 + c->puj2 * xi) * lnxi;
+        ti[0] -= pi_c * pwx;
+        ti[1] -= pi_c * pwy;
+        ti[2] -= pi_c * pwz;
+      }
+
+      if (newton_pair || j < nlocal) {
+        f[j][0] -= fx;
+        f[j][1] -= fy;
+        f[j][2] -= fz;
+        double *tj = torque[j];
+        tj[0] += pj_c * pwx - radj * tx;
+        tj[1] += pj_c * pwy - radj * ty;
+        tj[2] += pj_c * pwz - radj * tz;
+      }
+
+      if (evflag) ev_tally_xyz(i, j, nlocal, newton_pair, 0.0, 0.0, fx, fy, fz, delx, dely, delz);
+    }
+  }
+
+  if (vflag_fdotr) virial_fdotr_compute();
+}

@@ -1,0 +1,66 @@
+/* -*- c++ -*- ----------------------------------------------------------
+   pastex: pairwise lubrication between unequal spheres, a LAMMPS plugin.
+
+   pair_style lubricate/pastex eta_f h_min h_max full|simple
+   pair_coeff I J [cutoff]
+
+   h_min and h_max are in units of d_ij = d_i d_j / (d_i + d_j).
+   See pair_lubricate_pastex.cpp and docs/lubrication.md for the model.
+------------------------------------------------------------------------- */
+
+#ifndef PASTEX_PAIR_LUBRICATE_PASTEX_H
+#define PASTEX_PAIR_LUBRICATE_PASTEX_H
+
+#include "pair.h"
+
+namespace LAMMPS_NS {
+
+class PairLubricatePastex : public Pair {
+ public:
+  explicit PairLubricatePastex(class LAMMPS *);
+  ~PairLubricatePastex() override;
+
+  void compute(int, int) override;
+  void settings(int, char **) override;
+  void coeff(int, char **) override;
+  void init_style() override;
+  double init_one(int, int) override;
+
+  // Radius-dependent resistance coefficients of one pair (seed eq. 3.9 in
+  // the symmetric gap xi, see the .cpp). Public so that it can be unit-tested
+  // and so that both the per-type table and the per-pair path use one formula.
+  struct Coeffs {
+    double sq0;     // squeeze 1/h term: a_sq = sq0 / h_eff + ...  [length^2]
+    double sq1;     // squeeze ln(1/xi) coefficient [length]
+    double sq2;     // squeeze xi ln(1/xi) coefficient [length]
+    double sh1;     // shear ln(1/xi) coefficient [length]
+    double sh2;     // shear xi ln(1/xi) coefficient [length]
+    double pui1;    // pump of i, ln(1/xi) coefficient [length^3]
+    double pui2;    // pump of i, xi ln(1/xi) coefficient [length^3]
+    double puj1;    // pump of j, ln(1/xi) coefficient [length^3]
+    double puj2;    // pump of j, xi ln(1/xi) coefficient [length^3]
+    double dij;     // reduced diameter d_ij = 2 a_i a_j / (a_i + a_j) [length]
+    double inv_radsum2;  // 2 / (a_i + a_j): xi = h_eff * inv_radsum2 [1/length]
+    double ri, rj;  // the radii these coefficients are for [length]
+  };
+  static void pair_coeffs(double radi, double radj, int model, Coeffs &c);
+
+ protected:
+  enum { FULL = 0, SIMPLE = 1 };
+
+  double eta;     // fluid viscosity eta_f [force time / length^2]
+  double hmin;    // inner cutoff, units of d_ij [-]
+  double hmax;    // outer cutoff, units of d_ij [-]
+  int model;      // FULL or SIMPLE
+
+  double **cut_user;    // optional user cutoff per type pair [length], 0 = none
+  double *maxrad;       // largest radius of each type at init [length]
+  Coeffs **table;       // per type pair coefficients for the largest radii
+
+  void allocate();
+  void type_radii();
+};
+
+}    // namespace LAMMPS_NS
+
+#endif
