@@ -331,3 +331,34 @@ def _reversal_figures(rows, tau_h_steady: float) -> dict:
         "reversal_first_sample_ratio": float(ratio[0]),
         "reversal_contact_stress_initial": float(tc[0]),
     }
+
+
+#: particle-steps per second of the full model on one core (benchmarks/RESULTS.md)
+_SPEED_ESTIMATE = 2.0e6
+
+
+def advise(case: RheometerCase) -> dict:
+    """What a run of ``case`` would use and cost, without running it."""
+    plan = time_step_plan(case)
+    s = case.shear
+    strain = s.strain if s.protocol == "steady" else s.strain_forward + s.rest_strain + s.strain_reverse
+    steps = strain * plan.steps_per_strain
+    eta = case.lubrication.viscosity
+    return {
+        "scene": "rheometer",
+        "stokes_number": plan.stokes_number,
+        "reduced_shear_rate": plan.reduced_shear_rate,
+        "eta_hat": plan.eta_hat,
+        "density": plan.density,
+        "time_step": plan.dt,
+        "time_step_limited_by": plan.limited_by,
+        "dt_contact": plan.dt_contact,
+        "dt_lubrication": plan.dt_lubrication,
+        "steps_per_strain": plan.steps_per_strain,
+        "steps": steps,
+        "particle_steps": steps * case.particles.count,
+        "estimated_wall_time_s": steps * case.particles.count / _SPEED_ESTIMATE,
+        "lubrication_model": case.lubrication.model,
+        "lubrication_viscosity": eta,
+        "warnings": "; ".join(plan.warnings) or "none",
+    }
