@@ -209,6 +209,8 @@ def _doc_row(name: str, f) -> str:
         default = "required"
     if default is None:
         default = "derived"
+    elif default == "":
+        default = '""'
     allowed = ""
     if m.get("choices"):
         allowed = ", ".join(f"`{c}`" for c in m["choices"])

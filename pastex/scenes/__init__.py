@@ -44,3 +44,35 @@ def load_case(path=None, data: dict | None = None):
     mod = scene_module(data["scene"])
     cls = getattr(mod, SCENES[data["scene"]][1])
     return mod, build_case(cls, data)
+
+
+_DOC_HEAD = """# Case files
+
+A case is a TOML file. Its top-level key `scene` names what to run; the other
+keys are grouped in tables. Every key is optional unless marked *required*:
+the default is used when it is absent. Unknown keys, wrong types and values
+out of range stop the run before anything is written, with a message naming
+the key (exit code 2).
+
+Units: pastex uses one internal unit system, LAMMPS `units lj` with the small
+particle diameter d = 1; viscosities, stiffnesses and rates are in the units
+the case gives (typically eta_f = 1, kn = 1e4). `d_ij` is the reduced
+diameter d_i d_j / (d_i + d_j) of a pair; `derived` means the value is
+computed from physics (see `docs/time-step.md`).
+
+This file is generated from the schemas in `pastex/scenes/` by
+`python -m pastex.scenes > docs/case-files.md`; a test checks that it is
+current.
+"""
+
+
+def case_files_markdown() -> str:
+    """The whole ``docs/case-files.md`` text, generated from the scene schemas."""
+    from pastex.case import document
+
+    parts = [_DOC_HEAD]
+    for name, (modname, clsname) in SCENES.items():
+        cls = getattr(importlib.import_module(modname), clsname)
+        parts += [f"## Scene `{name}`", "", (cls.__doc__ or "").strip(), "",
+                  document(cls)]
+    return "\n".join(parts).rstrip() + "\n"

@@ -1,0 +1,3 @@
+from pastex.scenes import case_files_markdown
+
+print(case_files_markdown(), end="")
