@@ -820,6 +820,35 @@ class DarcySolver:
             return sol["t_ram"] * (self.pressure[rc] - self._ram_p)
         return -self.face_areas[rf] * self._ram_g
 
+    def boundary_pressure(self, name):
+        """Area-averaged pore pressure on a named boundary [pressure].
+
+        Parameters
+        ----------
+        name : str
+            A boundary set of the mesh (active faces only), or ``"ram"``.
+
+        Returns
+        -------
+        float
+            Mean face pressure (e.g. the inlet pressure of a pressure-drop
+            measurement; times the area it is the fluid's force on a ram).
+        """
+        self._need_solution()
+        if name == RAM:
+            faces = self._ram_faces
+        elif name in self.boundary_faces:
+            faces = self.boundary_faces[name]
+            faces = faces[self.active[self._c1[faces]]]
+        else:
+            raise InputError(f"boundary {name!r} not found in mesh; named "
+                             f"boundaries: "
+                             f"{', '.join(sorted(self.boundary_faces))}")
+        if len(faces) == 0:
+            raise InputError(f"boundary {name!r} has no active face")
+        a = self.face_areas[faces]
+        return float(np.sum(self.face_pressure()[faces] * a) / np.sum(a))
+
     def boundary_flow(self, name):
         """Net fluid volume flow out through a named boundary [length^3/time].
 
