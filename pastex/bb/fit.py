@@ -565,16 +565,16 @@ def _two_stage(data: BBData, model: int, p_ref: float, v_ref: float):
     lines = []
     good = []
     vs, ps = data.scales["velocity"], data.scales["pressure"]
+    ls = data.scales["length"]
     for level in range(levels.max() + 1):
         rows = np.flatnonzero(levels == level)
         e, g, pr = data.entry[rows], data.land[rows], data.pressure[rows]
         velocity = float(np.mean(data.velocity[rows]))
-        entry_unique = bool(np.ptp(e) <= 1e-9 * abs(e.mean()))
-        line = {"velocity": velocity / vs, "rows": int(rows.size), "sigma": None, "tau": None,
-                "sigma_se": None, "tau_se": None, "slope": None, "intercept": None,
-                "entry_factor": float(e.mean()) if entry_unique else None}
+        sigma = tau = s_se = t_se = math.nan
         design = np.stack([e, g], axis=1) / pr[:, None]  # relative residuals, linear
-        if rows.size >= 2 and np.linalg.matrix_rank(design, tol=1e-10 * np.abs(design).max()) == 2:
+        solved = (rows.size >= 2 and
+                  np.linalg.matrix_rank(design, tol=1e-10 * np.abs(design).max()) == 2)
+        if solved:
             sol, *_ = np.linalg.lstsq(design, np.ones(rows.size), rcond=None)
             sigma, tau = sol
             dof = rows.size - 2
@@ -582,13 +582,20 @@ def _two_stage(data: BBData, model: int, p_ref: float, v_ref: float):
                 res = design @ sol - 1.0
                 cov = float(res @ res) / dof * np.linalg.inv(design.T @ design)
                 s_se, t_se = np.sqrt(np.diag(cov))
-            else:
-                s_se = t_se = math.nan
-            line.update(sigma=sigma / ps, tau=tau / ps, sigma_se=s_se / ps, tau_se=t_se / ps,
-                        slope=coef * tau / ps,
-                        intercept=sigma * e.mean() / ps if entry_unique else None)
             good.append((velocity, sigma, tau, s_se, t_se))
-        lines.append(line)
+        # one Bagley line per die entry (die size) at this velocity; they share sigma, tau
+        entries = _levels(e, rtol=1e-9)
+        for k in range(entries.max() + 1):
+            sub = rows[entries == k]
+            ek = float(data.entry[sub].mean())
+            lines.append({
+                "velocity": velocity / vs, "rows": int(sub.size),
+                "die_size": (float(data.die_size[sub[0]] / ls)
+                             if np.isfinite(data.die_size[sub[0]]) else None),
+                "entry_factor": ek,
+                "sigma": sigma / ps, "tau": tau / ps, "sigma_se": s_se / ps, "tau_se": t_se / ps,
+                "slope": coef * tau / ps, "intercept": sigma * ek / ps,
+            })
     need = 3 if model == 6 else 2
     result = {"available": False, "stage1_levels": len(good)}
     if len(good) < need:
