@@ -423,8 +423,9 @@ class DarcySolver:
             raise InputError(f"volume_fraction must lie in (0, 1); "
                              f"{int(out.sum())} cell(s) outside, e.g. cell "
                              f"{i} has {phi[i]!r}")
-        k = np.asarray(self.permeability(np.where(self.active, phi, 0.5)),
-                       dtype=float)
+        with np.errstate(all="ignore"):
+            k = np.asarray(self.permeability(np.where(self.active, phi, 0.5)),
+                           dtype=float)
         k = np.broadcast_to(k, (self.n_cells,))
         bad = self.active & ~(np.isfinite(k) & (k > 0))
         if bad.any():
@@ -502,53 +503,67 @@ class DarcySolver:
         # Transmissibility of faces with both cells active: harmonic average
         # of k weighted by the normal distances (series resistance).
         fi = np.flatnonzero(self._both_active)
-        t_int = self.face_areas[fi] / (
-            mu * (self._d1[fi] / k[c1[fi]] + self._d2[fi] / k[c2[fi]]))
-        # Fixed-pressure exterior faces of active cells.
-        ext = self._ext_active
-        fix = ext[self._kind[ext] == _FIXED]
-        t_fix = self.face_areas[fix] * k[c1[fix]] / (mu * self._d1[fix])
-        flx = ext[self._kind[ext] == _FLUX]
-        rf = self._ram_faces
-        if self._ram_kind == _FIXED:
-            t_ram = self.face_areas[rf] * k[self._ram_cell] / (mu * self._ram_d)
-        else:
-            t_ram = np.zeros(len(rf))
-        if not (len(fix) or (self._ram_kind == _FIXED and len(rf))
-                or transient or np.any(sp_[act] < 0)):
-            named = [n for n, c in self.boundaries.items()
-                     if isinstance(c, FixedPressure)]
-            raise InputError(
-                "no active FixedPressure boundary (" +
-                (", ".join(named) if named else "none given") +
-                "), no storage and no source_slope: the pressure is defined "
-                "only up to a constant; fix the pressure on the die exit")
+        # Overflow (absurd k/mu) is caught below as non-finite entries.
+        np_err = np.seterr(over="ignore", divide="ignore", invalid="ignore")
+        try:
+            t_int = self.face_areas[fi] / (
+                mu * (self._d1[fi] / k[c1[fi]] + self._d2[fi] / k[c2[fi]]))
+            # Fixed-pressure exterior faces of active cells.
+            ext = self._ext_active
+            fix = ext[self._kind[ext] == _FIXED]
+            t_fix = self.face_areas[fix] * k[c1[fix]] / (mu * self._d1[fix])
+            flx = ext[self._kind[ext] == _FLUX]
+            rf = self._ram_faces
+            if self._ram_kind == _FIXED:
+                t_ram = self.face_areas[rf] * k[self._ram_cell] / (mu * self._ram_d)
+            else:
+                t_ram = np.zeros(len(rf))
+            if not (len(fix) or (self._ram_kind == _FIXED and len(rf))
+                    or transient or np.any(sp_[act] < 0)):
+                named = [n for n, c in self.boundaries.items()
+                         if isinstance(c, FixedPressure)]
+                raise InputError(
+                    "no active FixedPressure boundary (" +
+                    (", ".join(named) if named else "none given") +
+                    "), no storage and no source_slope: the pressure is defined "
+                    "only up to a constant; fix the pressure on the die exit")
 
-        n = self.n_cells
-        diag = (np.bincount(c1[fi], t_int, n) + np.bincount(c2[fi], t_int, n)
-                + np.bincount(c1[fix], t_fix, n)
-                + np.bincount(self._ram_cell, t_ram, n)
-                + vol * (s_dt - sp_))
-        rhs = (vol * (s + s_dt * self.pressure)
-               + np.bincount(c1[fix], t_fix * self._p_b[fix], n)
-               + np.bincount(c1[flx], self.face_areas[flx] * self._g_b[flx], n)
-               + np.bincount(self._ram_cell, t_ram * self._ram_p, n))
-        if self._ram_kind == _FLUX:
-            rhs += np.bincount(self._ram_cell,
-                               self.face_areas[rf] * self._ram_g, n)
-        diag = np.where(act, diag, 1.0)
-        rhs = np.where(act, rhs, 0.0)
-        off = np.zeros(len(self._interior))
-        pos = np.searchsorted(self._interior, fi)
-        off[pos] = -t_int
-        data = np.concatenate([off, off, diag])[self._perm]
-        matrix = sp.csr_matrix((data, self._indices, self._indptr),
-                               shape=(n, n))
+            n = self.n_cells
+            diag = (np.bincount(c1[fi], t_int, n) + np.bincount(c2[fi], t_int, n)
+                    + np.bincount(c1[fix], t_fix, n)
+                    + np.bincount(self._ram_cell, t_ram, n)
+                    + vol * (s_dt - sp_))
+            rhs = (vol * (s + s_dt * self.pressure)
+                   + np.bincount(c1[fix], t_fix * self._p_b[fix], n)
+                   + np.bincount(c1[flx], self.face_areas[flx] * self._g_b[flx], n)
+                   + np.bincount(self._ram_cell, t_ram * self._ram_p, n))
+            if self._ram_kind == _FLUX:
+                rhs += np.bincount(self._ram_cell,
+                                   self.face_areas[rf] * self._ram_g, n)
+            diag = np.where(act, diag, 1.0)
+            rhs = np.where(act, rhs, 0.0)
+            off = np.zeros(len(self._interior))
+            pos = np.searchsorted(self._interior, fi)
+            off[pos] = -t_int
+            data = np.concatenate([off, off, diag])[self._perm]
+            matrix = sp.csr_matrix((data, self._indices, self._indptr),
+                                   shape=(n, n))
 
-        if self.linear_solver == "fipy":
-            p = self._solve_fipy(k, s, sp_, dt, transient)
-        else:
-            p = self._solve_linear(matrix, rhs)
+        finally:
+            np.seterr(**np_err)
+        if not (np.all(np.isfinite(data)) and np.all(np.isfinite(rhs))):
+            raise RunFailed("Darcy matrix or right-hand side is non-finite "
+                            "(overflow: k/mu too large for the cell sizes); "
+                            "narrow k_range or rescale units")
+        try:
+            if self.linear_solver == "fipy":
+                p = self._solve_fipy(k, s, sp_, dt, transient)
+            else:
+                p = self._solve_linear(matrix, rhs)
+        except (RuntimeError, ArithmeticError) as err:
+            if isinstance(err, RunFailed):
+                raise
+            raise RunFailed(f"Darcy linear solve failed: {err}") from err
         if not np.all(np.isfinite(p)):
             raise RunFailed("Darcy solve produced non-finite pressures; "
                             "check k_range, viscosity and dt")
@@ -900,7 +915,7 @@ class DarcySolver:
         Fields: ``pore_pressure`` [pressure], ``pressure_gradient``
         [pressure/length] (3 components, z = 0), ``volume_fraction``,
         ``permeability`` [length^2], ``active`` (1/0). ``.vtu``, ``.vtk``
-        and ``.xdmf`` are readable by ParaView.
+        and ``.xdmf`` (needs h5py) are readable by ParaView.
         """
         sol = self._need_solution()
         grad = np.column_stack([self.gradient(), np.zeros(self.n_cells)])
@@ -917,5 +932,13 @@ class DarcySolver:
         pts = np.asarray(self.mesh.points, float)
         if pts.shape[1] == 2:
             pts = np.column_stack([pts, np.zeros(len(pts))])
-        meshio.write(str(path), meshio.Mesh(
-            pts, [(b.type, b.data) for b in blocks], cell_data=cell_data))
+        out = meshio.Mesh(pts, [(b.type, b.data) for b in blocks],
+                          cell_data=cell_data)
+        if str(path).lower().endswith((".xdmf", ".xmf")):
+            try:
+                import h5py  # noqa: F401 - meshio's XDMF writer needs it
+            except ImportError as err:
+                raise InputError(f"writing {path}: XDMF output through "
+                                 f"meshio needs the h5py package; install "
+                                 f"it or write .vtu") from err
+        meshio.write(str(path), out)
