@@ -18,7 +18,7 @@
      A_sh = a_i [4b(2+b+2b^2)/(15(1+b)^3) ln(1/xi)
                  + 2(16-45b+58b^2-45b^3+16b^4)/(375(1+b)^3) xi ln(1/xi)]
      A_pu,i = a_i^3 [b(4+b)/(10(1+b)^2) ln(1/xi)
-                 + (32-33b+83b^2+43b^3)/(250(1+b)^3) xi ln(1/xi)]
+                 + (32-33b+83b^2+43b^3)/(500(1+b)^2) xi ln(1/xi)]
      A_sq and A_sh are symmetric in (a_i, a_j): one force serves both
      particles (this is what LAMMPS's lubricate/poly misses, lammps #1933,
      because it expands in h/a_i). A_pu,j is A_pu,i with i and j swapped.
@@ -238,12 +238,15 @@ void PairLubricatePastex::pair_coeffs(double ri, double rj, int model, Coeffs &c
     // seed eq. 3.9b, Jeffrey & Onishi (1984) Y^A_11
     c.sh1 = 4.0 * p * (2.0 * s2 - 3.0 * p) * is3 / 15.0;
     c.sh2 = 2.0 * (16.0 * s2 * s2 - 109.0 * s2 * p + 180.0 * p * p) * is3 / 375.0;
-    // seed eq. 3.9c, from each particle's own side (not symmetric)
+    // seed eq. 3.9c, from each particle's own side (not symmetric); the
+    // seed's (h/a_i) ln term is (1+b)/2 xi ln(1/xi):
+    //   a_i^3 b(4+b)/(10(1+b)^2)              = a_i^3 a_j (4 a_i + a_j) / (10 s^2)
+    //   a_i^3 (32-33b+83b^2+43b^3)/(500(1+b)^2) = a_i^2 (32 a_i^3 - ...)/(500 s^2)
     const double ri3 = ri * ri * ri, rj3 = rj * rj * rj;
     c.pui1 = ri3 * rj * (4.0 * ri + rj) / (10.0 * s2);
-    c.pui2 = ri3 * (32.0 * ri3 - 33.0 * ri * ri * rj + 83.0 * ri * rj * rj + 43.0 * rj3) * is3 / 250.0;
+    c.pui2 = ri * ri * (32.0 * ri3 - 33.0 * ri * ri * rj + 83.0 * ri * rj * rj + 43.0 * rj3) / (500.0 * s2);
     c.puj1 = rj3 * ri * (4.0 * rj + ri) / (10.0 * s2);
-    c.puj2 = rj3 * (32.0 * rj3 - 33.0 * rj * rj * ri + 83.0 * rj * ri * ri + 43.0 * ri3) * is3 / 250.0;
+    c.puj2 = rj * rj * (32.0 * rj3 - 33.0 * rj * rj * ri + 83.0 * rj * ri * ri + 43.0 * ri3) / (500.0 * s2);
   } else {
     // seed eq. 2.2 with d = 2a: (3 pi eta d_ij^2/2)/h = 6 pi eta (d_ij^2/4)/h
     const double di = 2.0 * ri, dj = 2.0 * rj;

@@ -1,0 +1,356 @@
+"""Two-particle checks of the lubrication plugin and the contact model.
+
+LAMMPS (pair_style hybrid/overlay granular lubricate/pastex, built by
+pastex.engine.forcefield) against the NumPy reference of
+pastex.engine.lubrication: forces and torques to 1e-10 relative, Newton's
+third law, independence of which particle LAMMPS calls i, the virial split,
+and LAMMPS's own lubricate/poly breaking the symmetry for unequal radii
+(lammps issue #1933).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pastex.engine import lubrication as ref
+from pastex.engine.forcefield import ContactModel, LubricationModel, pair_commands
+from pastex.engine.lmp import new_lammps
+from pastex.engine.plugin import load_commands
+
+ETA = 1.3            # fluid viscosity [F T / L^2]
+H_MIN = 1e-3         # [d_ij]
+H_MAX = 0.05         # [d_ij]
+KN = 2.0e4           # normal stiffness [F / L]
+MU = 0.4             # friction coefficient [-]
+KT = 2.0 / 7.0 * KN  # tangential stiffness [F / L]
+DT = 1e-4            # time step of the one-step friction runs [T]
+BOX = 8.0            # half-width of the periodic box [L]
+RTOL = 1e-10
+
+# a fixed, not axis-aligned line of centres
+N_HAT = np.array([0.48, -0.6, 0.64]) / np.linalg.norm([0.48, -0.6, 0.64])
+
+
+def _tangent(n):
+    t = np.cross(n, [0.0, 0.0, 1.0])
+    return t / np.linalg.norm(t)
+
+
+T_HAT = _tangent(N_HAT)
+B_HAT = np.cross(N_HAT, T_HAT)
+
+
+def run_pair(a, x, v, w, kind="full", swap=False, steps=0, extra=(), newton="on"):
+    """Forces and torques of two spheres from LAMMPS.
+
+    Parameters
+    ----------
+    a, x, v, w : sequences of two radii / 3-vectors
+        Radii, positions, velocities, angular velocities of spheres 0 and 1.
+    kind : str
+        Lubrication kind of :class:`LubricationModel`.
+    swap : bool
+        Create sphere 1 first, so that LAMMPS's pair loop sees the pair the
+        other way round.
+    steps : int
+        Steps to run (0: forces from setup; 1 with no integrator: the
+        tangential contact history grows by v_t dt once).
+    extra : sequence of str
+        Commands issued before the run (computes).
+
+    Returns
+    -------
+    dict
+        ``f`` and ``t`` (2, 3) arrays for spheres 0 and 1, and the LAMMPS
+        instance under ``lmp`` (closed by the caller).
+    """
+    lmp = new_lammps()
+    order = [1, 0] if swap else [0, 1]
+    types = {1: 2.0 * a[0], 2: 2.0 * a[1]} if a[0] != a[1] else {1: 2.0 * a[0]}
+    cmds = [
+        "units lj", "atom_style sphere", "atom_modify map array",
+        f"newton {newton}", "comm_modify vel yes",
+        f"region box block {-BOX} {BOX} {-BOX} {BOX} {-BOX} {BOX}",
+        f"create_box {len(types)} box",
+    ]
+    for k in order:
+        t = 1 if (len(types) == 1 or k == 0) else 2
+        cmds.append("create_atoms {} single {:.17g} {:.17g} {:.17g}".format(t, *x[k]))
+    for atom_id, k in enumerate(order, start=1):
+        cmds.append(f"set atom {atom_id} diameter {2.0 * a[k]:.17g} density 1.0")
+        cmds.append("set atom {} vx {:.17g} vy {:.17g} vz {:.17g}".format(atom_id, *v[k]))
+        cmds.append("set atom {} omega {:.17g} {:.17g} {:.17g}".format(atom_id, *w[k]))
+    cmds += load_commands()
+    cmds += pair_commands(ContactModel(KN, MU), LubricationModel(ETA, H_MIN, H_MAX, kind), types)
+    cmds += ["neighbor 0.2 bin", f"timestep {DT}", *extra, f"run {steps}"]
+    for c in cmds:
+        lmp.command(c)
+    ids = np.asarray(lmp.numpy.extract_atom("id"))[:2]
+    f = np.asarray(lmp.numpy.extract_atom("f"))[:2]
+    t = np.asarray(lmp.numpy.extract_atom("torque"))[:2]
+    # atom id -> sphere index
+    sphere = [order[i - 1] for i in ids]
+    out_f = np.zeros((2, 3))
+    out_t = np.zeros((2, 3))
+    out_f[sphere] = f
+    out_t[sphere] = t
+    return {"f": out_f, "t": out_t, "lmp": lmp}
+
+
+def reference(a, x, v, w, kind="full", contact_steps=0):
+    """Forces and torques on spheres 0 and 1 from the NumPy reference."""
+    f_l, t_li, t_lj = ref.lubrication_forces(x[0], x[1], v[0], v[1], w[0], w[1],
+                                             a[0], a[1], ETA, H_MIN, H_MAX, kind)
+    f_c, t_ci, t_cj, _ = ref.contact_forces(x[0], x[1], v[0], v[1], w[0], w[1], a[0], a[1],
+                                            KN, KT, MU, dt=DT * contact_steps)
+    f_i = (f_l + f_c)[0]
+    return np.array([f_i, -f_i]), np.array([(t_li + t_ci)[0], (t_lj + t_cj)[0]])
+
+
+def configuration(beta, gap, motion, a0=0.5):
+    """Radii, positions, velocities, spins of a test pair.
+
+    ``gap`` is in units of d_ij; ``motion`` names the relative motion.
+    """
+    a = (a0, beta * a0)
+    d_ij = 2.0 * a[0] * a[1] / (a[0] + a[1])
+    r = a[0] + a[1] + gap * d_ij
+    x0 = np.array([0.3, -0.2, 0.1])
+    x = (x0 + 0.5 * r * N_HAT, x0 - 0.5 * r * N_HAT)    # n = (x_0 - x_1)/r = N_HAT
+    zero = np.zeros(3)
+    v = [zero, zero]
+    w = [zero, zero]
+    if motion == "approach":
+        v = [-0.7 * N_HAT, 0.4 * N_HAT]
+    elif motion == "separate":
+        v = [0.3 * N_HAT, -0.2 * N_HAT]
+    elif motion == "slide":
+        v = [0.5 * T_HAT, -0.25 * B_HAT]
+    elif motion == "rotate":
+        w = [0.8 * T_HAT + 0.3 * N_HAT, -0.6 * B_HAT]
+    elif motion == "roll":            # counter-rotation: pump mode
+        w = [0.9 * B_HAT, 0.9 * B_HAT / beta]
+    elif motion == "combined":
+        v = [np.array([0.31, -0.72, 0.15]), np.array([-0.4, 0.22, 0.5])]
+        w = [np.array([0.6, 0.1, -0.9]), np.array([-0.3, 0.8, 0.25])]
+    else:
+        raise ValueError(motion)
+    return a, x, v, w
+
+
+def rel_err(got, want, scale=0.0):
+    """max |got - want| over max(|want|, scale): torques that vanish by
+    symmetry are compared on the scale of force x radius."""
+    scale = max(np.max(np.abs(want)), scale, 1e-300)
+    return np.max(np.abs(got - want)) / scale
+
+
+def check(out, f_ref, t_ref, a, rtol=RTOL):
+    """Forces and torques of a LAMMPS run against the reference."""
+    err_f = rel_err(out["f"], f_ref)
+    err_t = rel_err(out["t"], t_ref, np.max(np.abs(f_ref)) * max(a))
+    assert err_f < rtol, f"force error {err_f:.3g}"
+    assert err_t < rtol, f"torque error {err_t:.3g}"
+    return err_f, err_t
+
+
+MOTIONS = ("approach", "separate", "slide", "rotate", "roll", "combined")
+GAPS = (0.0005, 0.002, 0.01, 0.03, 0.049)    # [d_ij]: below h_min, then inside
+
+
+@pytest.mark.parametrize("kind", ["full", "simple"])
+@pytest.mark.parametrize("beta", [1.0, 1.5])
+@pytest.mark.parametrize("gap", GAPS)
+@pytest.mark.parametrize("motion", MOTIONS)
+def test_lubrication_matches_reference(kind, beta, gap, motion):
+    a, x, v, w = configuration(beta, gap, motion)
+    out = run_pair(a, x, v, w, kind)
+    out["lmp"].close()
+    f_ref, t_ref = reference(a, x, v, w, kind)
+    scale = max(np.max(np.abs(f_ref)), np.max(np.abs(t_ref)))
+    assert scale > 0.0
+    check(out, f_ref, t_ref, a)
+    # Newton's third law to round-off
+    assert np.max(np.abs(out["f"][0] + out["f"][1])) <= 1e-14 * np.max(np.abs(out["f"]))
+
+
+@pytest.mark.parametrize("beta", [1.0, 1.5])
+@pytest.mark.parametrize("kind", ["full", "simple"])
+def test_no_force_beyond_h_max(beta, kind):
+    a, x, v, w = configuration(beta, 0.051, "combined")
+    out = run_pair(a, x, v, w, kind)
+    out["lmp"].close()
+    assert np.all(out["f"] == 0.0)
+    assert np.all(out["t"] == 0.0)
+    # the same pair just inside feels the full force
+    a, x, v, w = configuration(beta, 0.0499, "combined")
+    out = run_pair(a, x, v, w, kind)
+    out["lmp"].close()
+    assert np.max(np.abs(out["f"])) > 0.1
+
+
+def test_below_h_min_is_clamped():
+    """Every gap below h_min d_ij gives the force of h_min d_ij (seed eq. 3.10)."""
+    forces = []
+    for gap in (0.001, 0.0004, -0.002):
+        a, x, v, w = configuration(1.5, gap, "combined")
+        f_l, _, _ = ref.lubrication_forces(x[0], x[1], v[0], v[1], w[0], w[1], a[0], a[1],
+                                           ETA, H_MIN, H_MAX, "full")
+        forces.append(f_l[0])
+    # the direction n is the same; only the clamp decides the magnitude
+    np.testing.assert_allclose(forces[1], forces[0], rtol=1e-12)
+    np.testing.assert_allclose(forces[2], forces[0], rtol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["full", "simple"])
+def test_independent_of_pair_order_unequal_radii(kind):
+    """The force on each sphere does not depend on which one LAMMPS calls i."""
+    a, x, v, w = configuration(1.5, 0.004, "combined")
+    one = run_pair(a, x, v, w, kind)
+    two = run_pair(a, x, v, w, kind, swap=True)
+    one["lmp"].close()
+    two["lmp"].close()
+    assert rel_err(two["f"], one["f"]) < 1e-14
+    assert rel_err(two["t"], one["t"], np.max(np.abs(one["f"])) * max(a)) < 1e-14
+    assert np.max(np.abs(one["f"].sum(axis=0))) <= 1e-14 * np.max(np.abs(one["f"]))
+
+
+def test_lammps_lubricate_poly_is_not_antisymmetric():
+    """lubricate/poly (flaglog 1) gives F_ij != -F_ji for unequal radii (#1933).
+
+    The measured residual |F_0 + F_1| / |F_0| is about 2% for this pair; the
+    plugin's is round-off. For equal radii lubricate/poly is symmetric.
+    """
+    a, x, v, w = configuration(1.5, 0.004, "approach")
+    poly = run_pair(a, x, v, w, "lammps_poly")
+    ours = run_pair(a, x, v, w, "full")
+    poly["lmp"].close()
+    ours["lmp"].close()
+    asym_poly = np.linalg.norm(poly["f"].sum(axis=0)) / np.linalg.norm(poly["f"][0])
+    asym_ours = np.linalg.norm(ours["f"].sum(axis=0)) / np.linalg.norm(ours["f"][0])
+    assert asym_poly > 1e-3
+    assert asym_ours < 1e-14
+    a, x, v, w = configuration(1.0, 0.004, "approach")
+    poly_eq = run_pair(a, x, v, w, "lammps_poly")
+    poly_eq["lmp"].close()
+    asym_eq = np.linalg.norm(poly_eq["f"].sum(axis=0)) / np.linalg.norm(poly_eq["f"][0])
+    assert asym_eq < 1e-12
+
+
+def test_leading_squeeze_term_is_the_seeds():
+    """6 pi eta A_sq -> 6 pi eta beta^2/(1+beta)^2 a_i^2 / h as h -> 0."""
+    d_i, d_j = 1.0, 1.5
+    a_i = 0.5 * d_i
+    beta = d_j / d_i
+    for h in (1e-7, 1e-9):
+        got = ref.squeeze_resistance(d_i, d_j, h, 1e-12, viscosity=ETA)
+        want = 6 * np.pi * ETA * beta**2 / (1 + beta) ** 2 * a_i**2 / h
+        assert abs(got / want - 1.0) < 20 * h / a_i * np.log(a_i / h) + 1e-12
+    # symmetric under i <-> j, and the simple model has the same leading term
+    np.testing.assert_allclose(ref.squeeze_resistance(d_j, d_i, 1e-3, 1e-3),
+                               ref.squeeze_resistance(d_i, d_j, 1e-3, 1e-3), rtol=1e-14)
+    h = 1e-9
+    np.testing.assert_allclose(ref.squeeze_resistance(d_i, d_j, h, 1e-12, "simple"),
+                               ref.squeeze_resistance(d_i, d_j, h, 1e-12, "full"), rtol=1e-6)
+
+
+def test_reference_symmetry_of_resistances():
+    """A_sq and A_sh are symmetric in the radii; the pump is evaluated per side."""
+    a_i = np.array([0.5, 0.5, 0.3])
+    a_j = np.array([0.5, 0.75, 1.1])
+    h = np.array([1e-3, 4e-3, 2e-2])
+    one = ref.resistances(a_i, a_j, h, H_MIN, H_MAX, "full")
+    two = ref.resistances(a_j, a_i, h, H_MIN, H_MAX, "full")
+    np.testing.assert_allclose(one.squeeze, two.squeeze, rtol=1e-14)
+    np.testing.assert_allclose(one.shear, two.shear, rtol=1e-14)
+    np.testing.assert_allclose(one.pump_i, two.pump_j, rtol=1e-14)
+    # the simple model's tangential term is the full model's ln(1/xi) term
+    simple = ref.resistances(a_i, a_j, h, H_MIN, H_MAX, "simple")
+    d_ij = 2 * a_i * a_j / (a_i + a_j)
+    xi = 2 * np.maximum(h, H_MIN * d_ij) / (a_i + a_j)
+    beta = a_j / a_i
+    log_term = a_i * 4 * beta * (2 + beta + 2 * beta**2) / (15 * (1 + beta) ** 3) * np.log(1 / xi)
+    np.testing.assert_allclose(simple.shear, log_term, rtol=1e-13)
+
+
+# ---------------------------------------------------------------- contacts
+
+@pytest.mark.parametrize("beta", [1.0, 1.5])
+@pytest.mark.parametrize("spin", [0.02, 200.0])    # below / above the friction cap
+def test_contact_with_friction_matches_reference(beta, spin):
+    """Overlapping pair sliding by rotation; one step builds the tangential spring.
+
+    No integrator runs, so positions and velocities stay fixed and the
+    tangential displacement after one step is exactly v_t,rel dt.
+    """
+    a, x, _, _ = configuration(beta, -0.004, "approach")
+    zero = np.zeros(3)
+    v = [zero, zero]
+    w = [spin * B_HAT + 0.2 * N_HAT, -0.5 * spin * T_HAT]
+    out = run_pair(a, x, v, w, "full", steps=1)
+    out["lmp"].close()
+    f_ref, t_ref = reference(a, x, v, w, "full", contact_steps=1)
+    check(out, f_ref, t_ref, a)
+    # is the cap active as intended?
+    f_c, _, _, _ = ref.contact_forces(x[0], x[1], v[0], v[1], w[0], w[1], a[0], a[1],
+                                      KN, KT, MU, dt=DT)
+    f_n = np.dot(f_c[0], N_HAT)
+    f_t = np.linalg.norm(f_c[0] - f_n * N_HAT)
+    if spin > 1.0:
+        assert f_t == pytest.approx(MU * f_n, rel=1e-12)
+    else:
+        assert 0.0 < f_t < 0.5 * MU * f_n
+
+
+@pytest.mark.parametrize("beta", [1.0, 1.5])
+def test_contact_normal_force_at_setup(beta):
+    a, x, v, w = configuration(beta, -0.003, "approach")
+    out = run_pair(a, x, v, w, "full")
+    out["lmp"].close()
+    f_ref, t_ref = reference(a, x, v, w, "full")
+    check(out, f_ref, t_ref, a)
+
+
+# ------------------------------------------------------------------ virial
+
+def test_virial_split_matches_hand_sum():
+    """pressure of lubricate/pastex and granular = (1/V) r_ij F_ij; sum = total."""
+    a, x, v, w = configuration(1.5, -0.004, "combined")
+    extra = ["compute plub all pressure NULL pair/hybrid lubricate/pastex",
+             "compute pcon all pressure NULL pair/hybrid granular",
+             "compute ptot all pressure NULL virial",
+             "compute sa all stress/atom NULL pair",
+             "thermo_style custom step c_plub[1] c_pcon[1] c_ptot[1]"]
+    out = run_pair(a, x, v, w, "full", extra=extra)
+    lmp = out["lmp"]
+    p_lub = np.asarray(lmp.numpy.extract_compute("plub", 0, 1)).copy()
+    p_con = np.asarray(lmp.numpy.extract_compute("pcon", 0, 1)).copy()
+    p_tot = np.asarray(lmp.numpy.extract_compute("ptot", 0, 1)).copy()
+    s_atom = np.asarray(lmp.numpy.extract_compute("sa", 1, 2))[:2].copy()
+    lmp.close()
+    volume = (2 * BOX) ** 3
+    r_ij = np.asarray(x[0]) - np.asarray(x[1])
+    f_l, _, _ = ref.lubrication_forces(x[0], x[1], v[0], v[1], w[0], w[1], a[0], a[1],
+                                       ETA, H_MIN, H_MAX, "full")
+    f_c, _, _, _ = ref.contact_forces(x[0], x[1], v[0], v[1], w[0], w[1], a[0], a[1],
+                                      KN, KT, MU)
+    order = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
+
+    def voigt(sigma):
+        return np.array([sigma[i, j] for i, j in order])
+
+    sig_lub = ref.pair_stress(r_ij, f_l, volume)
+    sig_con = ref.pair_stress(r_ij, f_c, volume)
+    # LAMMPS pressure tensor = -sigma
+    np.testing.assert_allclose(p_lub, -voigt(sig_lub), rtol=1e-10,
+                               atol=1e-12 * np.max(np.abs(sig_lub)))
+    np.testing.assert_allclose(p_con, -voigt(sig_con), rtol=1e-10,
+                               atol=1e-12 * np.max(np.abs(sig_con)))
+    np.testing.assert_allclose(p_lub + p_con, p_tot, rtol=1e-12,
+                               atol=1e-14 * np.max(np.abs(p_tot)))
+    assert np.max(np.abs(p_lub)) > 1e-3 * np.max(np.abs(p_con))
+    # per-atom stress (pressure x volume units, opposite sign): sums to -P V
+    np.testing.assert_allclose(s_atom.sum(axis=0), -p_tot * volume, rtol=1e-10,
+                               atol=1e-12 * np.max(np.abs(p_tot)) * volume)
+    np.testing.assert_allclose(s_atom[0], s_atom[1], rtol=1e-10)
