@@ -406,10 +406,11 @@ def from_columns(raw, header_units, lines, geometry=None, velocity_kind=None, ba
     nan = np.full(n, np.nan)
     die_size = si(size_col, optional=geometry == "general") if size_col else None
     if die_size is None and geometry == "general":
+        # per row, the first filled of the die-size columns
+        die_size = nan.copy()
         for alt in ("die_diameter", "die_width", "die_size"):
             if alt in raw:
-                die_size = si(alt, optional=True)
-                break
+                die_size = np.where(np.isfinite(die_size), die_size, si(alt, optional=True))
     die_size = nan.copy() if die_size is None else die_size
 
     barrel_col = {"axisymmetric": "barrel_diameter", "planar": "barrel_width"}.get(geometry)
@@ -417,7 +418,7 @@ def from_columns(raw, header_units, lines, geometry=None, velocity_kind=None, ba
     if geometry == "general":
         for alt in ("barrel_diameter", "barrel_width"):
             if alt in raw:
-                barrel_size = si(alt, optional=True)
+                barrel_size = np.where(np.isfinite(barrel_size), barrel_size, si(alt, optional=True))
     elif barrel_col in raw:
         barrel_size = si(barrel_col)
     elif barrel is not None:

@@ -342,9 +342,6 @@ def _check_design(data: BBData, model: int) -> None:
     """Refuse data that cannot determine the model, saying why."""
     p = len(bbm.FREE[model])
     src = data.source or "data"
-    if data.rows <= p:
-        raise InputError(f"{src}: {data.rows} rows, but the {model}-parameter model needs at least "
-                         f"{p + 1} (more rows than parameters, to estimate the scatter)")
     n_vel = _levels(data.velocity).max() + 1
     if n_vel == 1:
         raise InputError(f"{src}: single velocity: every row has die velocity "
@@ -361,6 +358,9 @@ def _check_design(data: BBData, model: int) -> None:
         raise InputError(f"{src}: single die length: every row has the same "
                          f"{_bagley_label(data.geometry)} = {x:g}, so the entry and land terms are "
                          "not separable; add dies of other land lengths")
+    if data.rows <= p:
+        raise InputError(f"{src}: {data.rows} rows, but the {model}-parameter model needs at least "
+                         f"{p + 1} (more rows than parameters, to estimate the scatter)")
 
 
 def _bagley_label(geometry):
