@@ -354,3 +354,145 @@ def test_virial_split_matches_hand_sum():
     np.testing.assert_allclose(s_atom.sum(axis=0), -p_tot * volume, rtol=1e-10,
                                atol=1e-12 * np.max(np.abs(p_tot)) * volume)
     np.testing.assert_allclose(s_atom[0], s_atom[1], rtol=1e-10)
+
+
+# ------------------------------------------- many pairs, Lees-Edwards, MPI
+
+MANY_SCRIPT = r'''
+"""Lubrication of a random periodic triclinic box under fix deform remap v."""
+import sys
+import numpy as np
+from pastex.engine.lmp import load_mpi, new_lammps
+load_mpi()
+from mpi4py import MPI  # noqa: E402
+from pastex.engine.plugin import load_commands  # noqa: E402
+
+out, newton, kind = sys.argv[1], sys.argv[2], sys.argv[3]
+comm = MPI.COMM_WORLD
+rng = np.random.default_rng(7)
+lx, ly, lz, xy = 7.0, 6.0, 6.5, 0.9
+n_dimers = 40
+lmp = new_lammps(comm=comm)
+cmds = ["units lj", "atom_style sphere", "atom_modify map array", f"newton {newton}",
+        "comm_modify vel yes",
+        f"region box prism 0 {lx} 0 {ly} 0 {lz} {xy} 0 0", "create_box 2 box"]
+k = 0
+for _ in range(n_dimers):
+    # a dimer at a random gap in (-0.01, 0.06) d_ij: most pairs lubricate
+    t1, t2 = rng.integers(1, 3, size=2)
+    a1, a2 = 0.5 * (1.0, 1.4)[t1 - 1], 0.5 * (1.0, 1.4)[t2 - 1]
+    d_ij = 2 * a1 * a2 / (a1 + a2)
+    n = rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    r = a1 + a2 + rng.uniform(-0.01, 0.06) * d_ij
+    c = rng.uniform(0, 1, size=3) * [lx, ly, lz]
+    for t, a, pos in ((t1, a1, c + 0.5 * r * n), (t2, a2, c - 0.5 * r * n)):
+        k += 1
+        cmds.append("create_atoms {} single {:.17g} {:.17g} {:.17g} remap yes".format(t, *pos))
+        cmds.append(f"set atom {k} diameter {2 * a:.17g} density 1.0")
+        vel = rng.normal(size=3)
+        om = rng.normal(size=3)
+        cmds.append("set atom {} vx {:.17g} vy {:.17g} vz {:.17g}".format(k, *vel))
+        cmds.append("set atom {} omega {:.17g} {:.17g} {:.17g}".format(k, *om))
+cmds += load_commands()
+cmds += [f"pair_style lubricate/pastex 1.3 0.001 0.05 {kind}", "pair_coeff * *",
+         "neighbor 0.3 bin", "fix shear all deform 1 xy erate 0.7 remap v",
+         "compute p all pressure NULL pair", "thermo_style custom step c_p[4]",
+         # one step without an integrator: atoms stay put, the ghosts' velocities
+         # carry the shear offset (at setup of a 'run 0' fix deform has no rate)
+         "timestep 0.001", "run 1"]
+xy0 = xy
+for c in cmds:
+    lmp.command(c)
+data = {}
+for name, count in (("x", 3), ("v", 3), ("omega", 3), ("f", 3), ("torque", 3),
+                    ("radius", 1)):
+    dtype = 1
+    data[name] = np.array(lmp.gather_atoms(name, dtype, count)).reshape(-1, count)
+p = lmp.numpy.extract_compute("p", 0, 1)
+if comm.rank == 0:
+    box = lmp.extract_box()
+    # forces of step 1 are computed in the box before fix deform moves it
+    np.savez(out, box_lo=box[0], box_hi=box[1], xy=np.array([xy0]),
+             pressure=np.array(p), **data)
+lmp.close()
+'''
+
+
+def _run_many(tmp_path, nprocs, newton, kind):
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = tmp_path / "many.py"
+    script.write_text(MANY_SCRIPT)
+    out = tmp_path / f"many_{nprocs}_{newton}_{kind}.npz"
+    cmd = [sys.executable, str(script), str(out), newton, kind]
+    if nprocs > 1:
+        mpirun = Path(sys.prefix) / "bin" / "mpirun"
+        mpirun = str(mpirun) if mpirun.exists() else shutil.which("mpirun")
+        if mpirun is None:
+            pytest.skip("no mpirun (install the mpich package)")
+        cmd = [mpirun, "-np", str(nprocs), *cmd]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return dict(np.load(out))
+
+
+def _many_reference(d, kind, rate=0.7):
+    """Brute-force all pairs with the minimum image of the sheared box."""
+    lo, hi, xy = d["box_lo"], d["box_hi"], float(d["xy"][0])
+    lx, ly, lz = hi - lo
+    a_vec, b_vec, c_vec = np.array([lx, 0, 0]), np.array([xy, ly, 0]), np.array([0, 0, lz])
+    x, v, w, rad = d["x"], d["v"], d["omega"], d["radius"][:, 0]
+    n = len(x)
+    i, j = np.triu_indices(n, 1)
+    dx = x[i] - x[j]
+    kz = np.round(dx[:, 2] / lz)
+    dx -= kz[:, None] * c_vec
+    ky = np.round(dx[:, 1] / ly)
+    dx -= ky[:, None] * b_vec
+    kx = np.round(dx[:, 0] / lx)
+    dx -= kx[:, None] * a_vec
+    # the image of j at x_j + ky b moves with v_j + ky * (rate * ly) x_hat
+    vj = v[j] + (ky * rate * ly)[:, None] * np.array([1.0, 0.0, 0.0])
+    xi_pos = x[j] + dx
+    f_i, t_i, t_j = ref.lubrication_forces(xi_pos, x[j], v[i], vj, w[i], w[j], rad[i], rad[j],
+                                           1.3, H_MIN, H_MAX, kind)
+    force = np.zeros((n, 3))
+    torque = np.zeros((n, 3))
+    np.add.at(force, i, f_i)
+    np.add.at(force, j, -f_i)
+    np.add.at(torque, i, t_i)
+    np.add.at(torque, j, t_j)
+    volume = lx * ly * lz
+    sigma = ref.pair_stress(dx, f_i, volume)
+    n_active = int(np.sum(np.any(f_i != 0.0, axis=1)))
+    return force, torque, sigma, n_active
+
+
+@pytest.mark.parametrize("newton,kind", [("on", "full"), ("off", "full"), ("on", "simple")])
+def test_many_pairs_lees_edwards_serial(tmp_path, newton, kind):
+    d = _run_many(tmp_path, 1, newton, kind)
+    force, torque, sigma, n_active = _many_reference(d, kind)
+    assert n_active >= 30
+    scale = np.max(np.abs(force))
+    assert np.max(np.abs(d["f"] - force)) < RTOL * scale
+    assert np.max(np.abs(d["torque"] - torque)) < RTOL * scale
+    # total force of pair forces vanishes; pressure xy from the hand sum
+    assert np.max(np.abs(d["f"].sum(axis=0))) < 1e-12 * scale
+    np.testing.assert_allclose(d["pressure"][3], -sigma[0, 1], rtol=1e-9)
+
+
+@pytest.mark.parametrize("newton", ["on", "off"])
+def test_many_pairs_two_processes(tmp_path, newton):
+    """mpirun -np 2 gives the serial forces (ghost pairs, reverse comm)."""
+    one = _run_many(tmp_path, 1, newton, "full")
+    two = _run_many(tmp_path, 2, newton, "full")
+    scale = np.max(np.abs(one["f"]))
+    np.testing.assert_array_equal(one["x"], two["x"])
+    assert np.max(np.abs(one["f"] - two["f"])) < 1e-12 * scale
+    assert np.max(np.abs(one["torque"] - two["torque"])) < 1e-12 * scale
+    np.testing.assert_allclose(one["pressure"], two["pressure"], rtol=1e-10,
+                               atol=1e-13 * np.max(np.abs(one["pressure"])))
