@@ -59,10 +59,12 @@ __all__ = ["DarcySolver", "FixedPressure", "NoFlux", "PrescribedFlux",
 #: Name under which the edge of the active region (the ram face) is reported.
 RAM = "ram"
 
-# Below this many unknowns a sparse LU factorisation is the preconditioner
-# (cheaper to build and exact while k is unchanged); above it, AMG
-# (measured crossover ~3e4 cells on the die mesh, benchmarks/darcy_speed.py).
-_LU_MAX_CELLS = 30000
+# Up to this many unknowns a sparse LU factorisation of an earlier matrix is
+# the preconditioner (exact while k is unchanged, ~7 CG iterations after a
+# 5% change of k); above it AMG, whose setup and memory grow linearly while
+# LU's grow as N^1.5 and N log N. At 1e5 cells LU still wins per call
+# (benchmarks/darcy_speed.py, docs/darcy.md).
+_LU_MAX_CELLS = 200000
 
 
 class PermeabilityClampWarning(UserWarning):
@@ -184,7 +186,7 @@ class DarcySolver:
     initial_pressure : float or array, optional
         p at t = 0 [pressure], used by the first time step when S > 0.
     linear_solver : {"auto", "direct", "amg", "fipy"}, optional
-        "auto": LU-preconditioned CG below ~3e4 cells, AMG above;
+        "auto": LU-preconditioned CG up to 2e5 cells, AMG above;
         "fipy": FiPy's terms and default solver (reference, slower).
     rtol : float, optional
         Relative residual of the iterative solve, ||b - A p|| / ||b||.
@@ -367,6 +369,8 @@ class DarcySolver:
             self._ram_g = ram.values(x, y, self.face_areas[self._ram_faces])
         self._both_active = np.zeros(len(self.face_areas), dtype=bool)
         self._both_active[fi] = a1 & a2
+        # Position of the both-active faces among the interior ones.
+        self._both_pos = np.flatnonzero(a1 & a2)
         ext = self._exterior
         self._ext_active = ext[mask[self._c1[ext]]]
         # Changing the domain changes the matrix structure: new preconditioner.
@@ -640,7 +644,12 @@ class DarcySolver:
             pc = {"lu": lu}
         else:
             import pyamg
-            ml = pyamg.ruge_stuben_solver(matrix)
+            # Forward Gauss-Seidel before, backward after: a symmetric
+            # V-cycle (valid for CG) at half the cost of symmetric sweeps.
+            ml = pyamg.ruge_stuben_solver(
+                matrix,
+                presmoother=("gauss_seidel", {"sweep": "forward"}),
+                postsmoother=("gauss_seidel", {"sweep": "backward"}))
             op = ml.aspreconditioner(cycle="V")
             pc = {"ml": ml}
         pc.update(method=method, op=op, data=matrix.data.copy(),
