@@ -64,7 +64,13 @@ class ParticleEngine:
         try:
             self.lmp.command(cmd)
         except Exception as exc:  # LAMMPS raises a generic Exception
-            raise RunFailed(f"LAMMPS rejected {cmd!r}: {exc}") from exc
+            msg = str(exc)
+            if "Lost atoms" in msg or "Out of range atoms" in msg or "Non-numeric" in msg:
+                raise RunFailed(
+                    f"the run became unstable ({msg.splitlines()[0].strip()}): lower "
+                    "time.dt or time.lubrication_safety, or check the rate (reduced "
+                    "shear rate << 1e-3)") from exc
+            raise RunFailed(f"LAMMPS rejected {cmd!r}: {msg}") from exc
 
     def commands(self, cmds) -> None:
         """Issue several LAMMPS commands in order."""

@@ -129,9 +129,9 @@ def lubrication_time_step(diameters, density: float, lubrication: LubricationMod
         for dj in diameters:
             mj = sphere_mass(dj, density)
             dij = reduced_diameter(di, dj)
-            c = float(squeeze_resistance(di, dj, lubrication.h_min * dij,
-                                         lubrication.viscosity, lubrication.h_min,
-                                         kind=_reference_kind(lubrication.kind)))
+            c = float(squeeze_resistance(di, dj, lubrication.h_min * dij, lubrication.h_min,
+                                         kind=_reference_kind(lubrication.kind),
+                                         viscosity=lubrication.viscosity))
             z = kissing_number(di, dj)
             lam = max(lam, z * c * (1.0 / mi + 1.0 / math.sqrt(mi * mj)))
     return safety * 2.0 / lam

@@ -1,0 +1,104 @@
+"""Rheometer scene: small periodic-shear runs checked against physics.
+
+CI-sized: a few hundred particles, h_min = 0.01 d_ij (steady rheology does not
+depend on h_min, seed chapter 4; it makes the lubrication step 10x larger).
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from pastex.cli import main
+from pastex.scenes import load_case, rheometer
+
+
+def small_case(**over):
+    data = {
+        "scene": "rheometer",
+        "seed": 3,
+        "particles": {"count": 200, "volume_fraction": 0.50},
+        "contact": {"stiffness": 1.0e4, "friction": 1.0},
+        "lubrication": {"viscosity": 1.0, "model": "full", "h_min": 0.01},
+        "shear": {"rate": 0.1, "strain": 1.5, "average_from": 0.4, "samples_per_strain": 40},
+        "time": {"stokes_max": 0.05},
+    }
+    for sec, vals in over.items():
+        data.setdefault(sec, {}).update(vals)
+    return load_case(data=data)[1]
+
+
+@pytest.fixture(scope="module")
+def steady(tmp_path_factory):
+    out = tmp_path_factory.mktemp("steady")
+    summary = rheometer.run(small_case(), out, quiet=True)
+    return summary, out
+
+
+def test_steady_viscosity_and_contact_share(steady):
+    s, _ = steady
+    assert math.isfinite(s["relative_viscosity"]) and s["relative_viscosity"] > 1.0
+    assert 0.0 < s["contact_shear_fraction"] < 1.0
+    assert s["particle_pressure"] > 0.0
+    assert 0.0 < s["stress_ratio"] < 2.0
+    assert s["stokes_number"] <= 0.05 * (1 + 1e-12)
+    assert abs(s["volume_fraction"] - 0.50) < 1e-9
+    for key in ("volume_fraction", "shear_rate", "stokes_number", "reduced_shear_rate",
+                "relative_viscosity", "contact_shear_fraction", "stress_ratio",
+                "particle_pressure", "n_particles", "steps", "wall_time_s"):
+        assert key in s
+
+
+def test_stress_parts_sum_to_lammps_pair_virial(steady):
+    """Contact + hydrodynamic stress equals LAMMPS's total pair virial."""
+    s, out = steady
+    rows = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True,
+                         dtype=None, encoding=None)
+    scale = np.abs(rows["pressure"]).max()
+    assert s["max_pair_virial_residual"] <= 1e-10 * scale
+    # the total is the sum of its parts, sample by sample (CSV keeps 10 digits)
+    total = rows["contact_shear_stress"] + rows["hydrodynamic_shear_stress"] + rows["kinetic_shear_stress"]
+    assert np.allclose(total, rows["shear_stress"], rtol=1e-8, atol=1e-9 * scale)
+    # kinetic stress is negligible at St << 1
+    assert np.abs(rows["kinetic_shear_stress"][-5:]).max() < 0.05 * abs(s["shear_stress"])
+
+
+def test_dilute_suspension_is_hydrodynamic(tmp_path):
+    """Far below jamming (phi = 0.3) contacts are rare: the shear stress is
+    viscous (positive) and mostly hydrodynamic."""
+    case = small_case(particles={"volume_fraction": 0.30, "count": 200}, shear={"strain": 0.2})
+    s = rheometer.run(case, tmp_path, quiet=True)
+    assert s["hydrodynamic_shear_stress"] > 0
+    assert s["contact_shear_fraction"] < 0.5
+
+
+def test_rate_independence_at_small_stokes(tmp_path):
+    """Relative viscosity independent of the rate in the viscous, hard regime."""
+    fixed_density = {"density": 0.5, "stokes_max": 0.06}
+    runs = {}
+    for name, rate in (("fast", 0.1), ("slow", 0.05)):
+        (tmp_path / name).mkdir()
+        runs[name] = rheometer.run(small_case(shear={"rate": rate}, time=fixed_density),
+                                   tmp_path / name, quiet=True)
+    a, b = runs["fast"], runs["slow"]
+    assert a["stokes_number"] == pytest.approx(2 * b["stokes_number"])
+    assert b["relative_viscosity"] == pytest.approx(a["relative_viscosity"], rel=0.2)
+
+
+def test_cli_run_writes_outputs(tmp_path):
+    case = tmp_path / "c.toml"
+    case.write_text('scene = "rheometer"\n[particles]\ncount = 60\nvolume_fraction = 0.4\n'
+                    '[lubrication]\nh_min = 0.01\n[shear]\nstrain = 0.05\n'
+                    'samples_per_strain = 100\n[time]\nstokes_max = 0.05\n'
+                    '[output]\ndump_interval = 0.025\n')
+    out = tmp_path / "run"
+    assert main(["run", str(case), "--out", str(out), "--quiet"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["n_particles"] == 60
+    assert (out / "timeseries.csv").read_text().startswith("phase,strain")
+    assert (out / "particles_shear.lammpstrj").stat().st_size > 0
+    assert json.loads((out / "case.json").read_text())["particles"]["count"] == 60
+    # a second run into the same directory is refused, the first kept
+    assert main(["run", str(case), "--out", str(out), "--quiet"]) == 2
+    assert (out / "summary.json").exists()
