@@ -51,3 +51,18 @@ def test_wrong_storage_is_detected():
                       for tv in run.time_factor])
     sel = run.time_factor >= 0.01
     assert np.abs(run.pressure[sel] - wrong[sel]).max() > 0.05
+
+
+def test_consolidation_example_writes_png_and_meets_tolerance(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "consolidation.py"
+    spec = importlib.util.spec_from_file_location("consolidation_example",
+                                                  path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    result = example.main(out=tmp_path)
+    assert result["png"].stat().st_size > 10000
+    for storage in (0.0, 0.5):
+        assert result[storage][0] <= 0.005
