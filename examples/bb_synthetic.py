@@ -27,10 +27,12 @@ def main(path=Path(__file__).with_name("bb_synthetic.csv")):
                           [1e-3, 3e-3, 10e-3, 25e-3, 50e-3], barrel=20e-3, noise=0.02, seed=7)
     with open(path, "w") as fh:
         fh.write("# synthetic planar slot-die data, see examples/bb_synthetic.py\n")
-        fh.write("die_width [m],die_length [m],velocity [m/s],pressure [Pa],barrel_width [m],replicate\n")
+        fh.write("die_width [m],die_length [m],velocity [m/s],pressure [Pa],"
+                 "barrel_width [m],replicate\n")
         for i in range(rows["pressure"].size):
-            fh.write(f"{rows['die_size'][i]:.6g},{rows['die_length'][i]:.6g},{rows['velocity'][i]:.6g},"
-                     f"{rows['pressure'][i]:.6g},{rows['barrel_size'][i]:.6g},1\n")
+            cells = [rows[k][i] for k in ("die_size", "die_length", "velocity", "pressure",
+                                          "barrel_size")]
+            fh.write(",".join(f"{c:.6g}" for c in cells) + ",1\n")
     return path
 
 

@@ -34,8 +34,8 @@ def run(argv, capsys):
 def test_fit_json_and_out_directory(tmp_path, capsys):
     data = write_csv(tmp_path / "runs.csv", good_rows())
     out = tmp_path / "result"
-    code, stdout, err = run(["bb", "fit", str(data), "--model", "4", "--json", "--bootstrap", "200",
-                             "--out", str(out)], capsys)
+    code, stdout, err = run(["bb", "fit", str(data), "--model", "4", "--json",
+                             "--bootstrap", "200", "--out", str(out)], capsys)
     assert code == 0, err
     result = json.loads(stdout)
     assert result["geometry"] == "axisymmetric" and result["model"] == 4 and result["rows"] == 15
@@ -87,7 +87,8 @@ def test_text_report_and_predict_round_trip(tmp_path, capsys):
     code, stdout, _ = run(["bb", "predict", str(out / "fit.json"), "--die", "0.002", "--length",
                            "0.012", "--velocity", "0.003", "--length-unit", "m",
                            "--velocity-unit", "m/s", "--pressure-unit", "Pa", "--json"], capsys)
-    assert code == 0 and json.loads(stdout)["pressure"][0] == pytest.approx(expected * 1e6, rel=1e-9)
+    assert code == 0
+    assert json.loads(stdout)["pressure"][0] == pytest.approx(expected * 1e6, rel=1e-9)
 
 
 def test_example_data_set_fits(capsys):
@@ -123,10 +124,11 @@ def test_degenerate_designs_exit_2(tmp_path, capsys, case, rows, extra, message)
 @pytest.mark.parametrize("change, message", [
     (lambda r: r[4].__setitem__(3, -1.5), "'pressure' must be positive; line 6"),
     (lambda r: r[2].__setitem__(3, 0.0), "'pressure' must be positive; line 4"),
-    (lambda r: r[7].__setitem__(2, "nan"), "'velocity' needs a finite number in every row; line 9"),
+    (lambda r: r[7].__setitem__(2, "nan"),
+     "'velocity' needs a finite number in every row; line 9"),
     (lambda r: r[3].__setitem__(1, ""), "'die_length' needs a finite number in every row; line 5"),
     (lambda r: r[1].__setitem__(0, "2mm"), "'die_diameter' needs a finite number"),
-    (lambda r: r[0].__setitem__(4, 1.0), "barrel_diameter (0.001 SI) must exceed"),
+    (lambda r: r[0].__setitem__(4, 1.0), "barrel_diameter (1 mm) must exceed die_diameter (2 mm)"),
 ])
 def test_bad_values_exit_2(tmp_path, capsys, change, message):
     rows = good_rows()
@@ -170,8 +172,8 @@ def test_missing_barrel_and_missing_file_exit_2(tmp_path, capsys):
     data = write_csv(tmp_path / "d.csv", rows, header=HEADER.rsplit(",", 1)[0])
     code, _, err = run(["bb", "fit", str(data), "--model", "4"], capsys)
     assert code == 2 and "no barrel size: give --barrel" in err
-    code, _, _ = run(["bb", "fit", str(data), "--model", "4", "--barrel", "20", "--bootstrap", "0"],
-                     capsys)
+    code, _, _ = run(["bb", "fit", str(data), "--model", "4", "--barrel", "20",
+                      "--bootstrap", "0"], capsys)
     assert code == 0
     code, _, err = run(["bb", "fit", str(tmp_path / "absent.csv")], capsys)
     assert code == 2 and "not found" in err
@@ -197,3 +199,55 @@ def test_predict_refuses_bad_parameter_files(tmp_path, capsys):
     assert code == 0, err
     expected = (1e5 + 2e6 * 0.01) * math.log(10.0) + 2 * (1e3 + 3e5 * 0.01) * 5.0
     assert json.loads(stdout)["pressure"][0] == pytest.approx(expected, rel=1e-12)
+
+
+def test_dimensionless_sweep_csv_with_ram_velocity(tmp_path, capsys):
+    # what a ram-driven pastex sweep writes: dimensionless, one row per run
+    true = np.array([0.0, 40.0, 1.0, 0.0, 6.0, 1.0])  # no yield stress, linear in V
+    w, w0 = 10.0, 40.0
+    lines = ["# pastex sweep output", "run,die_width [-],die_length [-],barrel_width [-],"
+             "ram_velocity [-],pressure [-],replicate,wall_time [s]"]
+    rng = np.random.default_rng(4)
+    k = 0
+    for length in (10.0, 20.0, 40.0):
+        for v_ram in (0.01, 0.02, 0.04):
+            v = v_ram * w0 / w
+            p = bbm.pressure(true, [v], bbm.entry_factor("planar", w, w0),
+                             bbm.land_factor("planar", w, length))[0]
+            p *= math.exp(0.02 * rng.standard_normal())
+            lines.append(f"{k},{w},{length},{w0},{v_ram},{p:.8g},0,12.5")
+            k += 1
+    data = tmp_path / "sweep.csv"
+    data.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "existing"
+    out.mkdir()
+    (out / "keep.txt").write_text("not ours")
+    code, stdout, err = run(["bb", "fit", str(data), "--model", "4", "--json", "--out", str(out)],
+                            capsys)
+    assert code == 0, err
+    result = json.loads(stdout)
+    assert result["geometry"] == "planar" and result["velocity_input"] == "ram"
+    assert result["units"]["input"] == {"velocity": "-", "pressure": "-", "length": "-"}
+    assert "ignored columns: run, wall_time [s]" in err
+    # die velocities are 4x the ram velocities
+    assert sorted({round(r["velocity"], 9) for r in result["table"]}) == [0.04, 0.08, 0.16]
+    for name in ("alpha", "beta"):
+        p = result["parameters"][name]
+        assert abs(p["value"] - true[bbm.INDEX[name]]) < 3 * p["se"]
+        assert p["unit"] == "-"
+    assert (out / "keep.txt").read_text() == "not ours" and (out / "fit.json").is_file()
+
+
+def test_python_api_as_documented(tmp_path):
+    from pastex import bb
+    from pastex.bb.predict import predict
+
+    path = write_csv(tmp_path / "runs.csv", good_rows())
+    data = bb.read_csv(path)
+    result = bb.fit(data, model=4, bootstrap=100, seed=0)
+    assert result.params.shape == (6,) and result.ci_bootstrap.shape == (6, 2)
+    pred = predict(result.to_dict(), die_size=2.0, die_length=[8.0, 16.0], velocity=1.0)
+    # at a measured die and velocity the prediction is the fitted pressure of that row
+    row = next(i for i, r in enumerate(result.to_dict()["table"])
+               if r["die_length"] == 8.0 and r["velocity"] == 1.0)
+    assert pred["pressure"][0] == pytest.approx(result.predicted[row] / 1e6, rel=1e-9)

@@ -20,7 +20,8 @@ def test_axisymmetric_is_the_general_form_for_a_round_die():
     assert g == pytest.approx(32.0)
     area, perim, area0 = math.pi * d**2 / 4, math.pi * d, math.pi * d0**2 / 4
     assert bbm.entry_factor("general", None, die_area=area, barrel_area=area0) == pytest.approx(e)
-    assert bbm.land_factor("general", None, length, die_area=area, die_perimeter=perim) == pytest.approx(g)
+    general = bbm.land_factor("general", None, length, die_area=area, die_perimeter=perim)
+    assert general == pytest.approx(g)
     assert bbm.area_ratio("axisymmetric", d, d0) == pytest.approx(100.0)
 
 

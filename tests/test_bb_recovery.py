@@ -53,7 +53,7 @@ def test_fixed_seed_recovery_within_three_standard_errors(name):
     values, se, ci_cov, ci_boot = result.in_input_units()
     for i in bbm.FREE[model]:
         assert np.isfinite(se[i]) and se[i] > 0
-        assert abs(values[i] - true[i]) < 3 * se[i], (bbm.PARAMETER_NAMES[i], values[i], true[i], se[i])
+        assert abs(values[i] - true[i]) < 3 * se[i], (bbm.PARAMETER_NAMES[i], values[i], se[i])
     if model == 4:
         assert values[2] == 1.0 and values[5] == 1.0 and se[2] == 0.0
     assert result.r_squared > 0.99

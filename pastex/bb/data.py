@@ -180,12 +180,14 @@ def unit_scale(quantity: str, unit: str, where: str) -> tuple[str, float]:
             name, scale = unit_scale("length", base, where)
             return f"{name}^2", scale**2
         raise InputError(f"{where}: unknown area unit {unit!r}; use e.g. m^2, mm^2 or '-'")
-    table = {"length": LENGTH_UNITS, "velocity": VELOCITY_UNITS, "pressure": PRESSURE_UNITS}[quantity]
+    table = {"length": LENGTH_UNITS, "velocity": VELOCITY_UNITS,
+             "pressure": PRESSURE_UNITS}[quantity]
     lookup = {k.lower(): k for k in table}
     key = text.lower().replace(" ", "")
     if key not in lookup:
         known = ", ".join(k for k in table if k not in ("µm", "μm", "µm/s", "n/m^2"))
-        raise InputError(f"{where}: unknown {quantity} unit {unit!r}; known: {known}, '-' (dimensionless)")
+        raise InputError(f"{where}: unknown {quantity} unit {unit!r}; "
+                         f"known: {known}, '-' (dimensionless)")
     canonical = {"pa": "Pa", "kpa": "kPa", "mpa": "MPa", "gpa": "GPa", "n/m^2": "Pa"}.get(
         lookup[key], lookup[key])
     return canonical, table[lookup[key]]
@@ -230,8 +232,10 @@ def read_csv(path, geometry=None, velocity_kind=None, barrel=None, length_unit=N
              if line.strip() and not line.lstrip().startswith("#")]
     if not lines:
         raise InputError(f"{path.name}: no header row and no data")
-    reader = csv.reader([line for _, line in lines])
-    table = list(reader)
+    try:
+        table = list(csv.reader([line for _, line in lines]))
+    except csv.Error as exc:
+        raise InputError(f"{path.name}: not a readable CSV ({exc})") from None
     header, body = table[0], table[1:]
     line_numbers = [n for n, _ in lines[1:]]
     if not body:
@@ -242,6 +246,9 @@ def read_csv(path, geometry=None, velocity_kind=None, barrel=None, length_unit=N
     ignored = []
     for j, raw in enumerate(header):
         m = _HEADER.match(raw)
+        if m is None:
+            raise InputError(f"{path.name}: header {raw!r}: cannot read the column name and "
+                             "unit; write it as 'name [unit]'")
         name = m.group("name").strip().lower().replace(" ", "_").replace("-", "_")
         canonical = _ALIAS.get(name)
         if canonical is None:
@@ -284,7 +291,8 @@ def _numbers(name, values, lines, source, optional=False):
     if bad:
         shown = "; ".join(f"line {n}: {t!r}" for n, t in bad[:5])
         more = f" (and {len(bad) - 5} more)" if len(bad) > 5 else ""
-        raise InputError(f"{source}: column {name!r} needs a finite number in every row; {shown}{more}")
+        raise InputError(f"{source}: column {name!r} needs a finite number in every row; "
+                         f"{shown}{more}")
     return out
 
 
@@ -307,8 +315,8 @@ def from_columns(raw, header_units, lines, geometry=None, velocity_kind=None, ba
         shapes = [s.strip().lower() for s in raw["shape"]]
         for i, s in enumerate(shapes):
             if s not in ("axisymmetric", "planar", ""):
-                raise InputError(f"{source}: column 'shape' line {lines[i]}: {raw['shape'][i]!r} is "
-                                 "not 'axisymmetric' or 'planar'")
+                raise InputError(f"{source}: column 'shape' line {lines[i]}: "
+                                 f"{raw['shape'][i]!r} is not 'axisymmetric' or 'planar'")
     uniform_shape = shapes[0] if shapes and len(set(shapes)) == 1 and shapes[0] else None
     if geometry is None:
         if uniform_shape:
@@ -367,8 +375,8 @@ def from_columns(raw, header_units, lines, geometry=None, velocity_kind=None, ba
                 flag_unit, flag_scale = unit_scale(quantity if quantity != "area" else "length",
                                                    flag, f"--{base}-unit")
                 if (flag_scale**2 if quantity == "area" else flag_scale) != scale:
-                    raise InputError(f"column {name!r} is in {unit} but --{base}-unit says {flag}; "
-                                     "drop one")
+                    raise InputError(f"column {name!r} is in {unit} but --{base}-unit says "
+                                     f"{flag}; drop one")
         elif flag is not None:
             unit, scale = unit_scale(base, flag, f"--{base}-unit")
             if quantity == "area":
@@ -385,7 +393,8 @@ def from_columns(raw, header_units, lines, geometry=None, velocity_kind=None, ba
     dimless = {col_units[c][0] == "-" for c in lengths}
     if len(dimless) > 1:
         listing = ", ".join(f"{c} [{col_units[c][0]}]" for c in lengths)
-        raise InputError(f"{source}: length columns mix dimensionless and dimensional units ({listing})")
+        raise InputError(f"{source}: length columns mix dimensionless and dimensional units "
+                         f"({listing})")
     for quantity, col in (("velocity", vel_col), ("pressure", "pressure")):
         units[quantity], scales[quantity] = col_units[col]
     length_ref = size_col if size_col in col_units else ("die_length")
@@ -418,16 +427,19 @@ def from_columns(raw, header_units, lines, geometry=None, velocity_kind=None, ba
     if geometry == "general":
         for alt in ("barrel_diameter", "barrel_width"):
             if alt in raw:
-                barrel_size = np.where(np.isfinite(barrel_size), barrel_size, si(alt, optional=True))
+                barrel_size = np.where(np.isfinite(barrel_size), barrel_size,
+                                       si(alt, optional=True))
     elif barrel_col in raw:
         barrel_size = si(barrel_col)
     elif barrel is not None:
         barrel_size = np.full(n, float(barrel) * scales["length"])
     else:
-        raise InputError(f"{source}: no barrel size: give --barrel (barrel {'diameter D0' if geometry == 'axisymmetric' else 'width W0'} "
+        what = "diameter D0" if geometry == "axisymmetric" else "width W0"
+        raise InputError(f"{source}: no barrel size: give --barrel (barrel {what} "
                          f"in the die-size unit) or a column {barrel_col!r}")
     if barrel is not None and barrel_col in raw:
-        raise InputError(f"{source}: both --barrel and column {barrel_col!r} give the barrel size; drop one")
+        raise InputError(f"{source}: both --barrel and column {barrel_col!r} give the barrel "
+                         "size; drop one")
 
     _check_positive(source, lines, "pressure", pressure)
     _check_positive(source, lines, vel_col, velocity)
@@ -449,8 +461,8 @@ def from_columns(raw, header_units, lines, geometry=None, velocity_kind=None, ba
                 continue
             shape = shapes[i] if shapes else ""
             if not shape:
-                raise InputError(f"{source}: line {lines[i]}: general geometry needs 'die_area' and "
-                                 "'die_perimeter', or a 'shape' with the die size")
+                raise InputError(f"{source}: line {lines[i]}: general geometry needs "
+                                 "'die_area' and 'die_perimeter', or a 'shape' with the die size")
             d, d0 = die_size[i], barrel_size[i]
             if not (math.isfinite(d) and (math.isfinite(d0) or math.isfinite(barrel_area[i]))):
                 raise InputError(f"{source}: line {lines[i]}: shape {shape!r} needs the die size "
@@ -464,10 +476,13 @@ def from_columns(raw, header_units, lines, geometry=None, velocity_kind=None, ba
                 if not math.isfinite(barrel_area[i]):
                     barrel_area[i] = d0
         if not np.all(np.isfinite(barrel_area)):
-            raise InputError(f"{source}: no barrel area: give a 'barrel_area' column or --barrel (A0)")
-        for name, arr in (("die_area", die_area), ("die_perimeter", perimeter), ("barrel_area", barrel_area)):
+            raise InputError(f"{source}: no barrel area: give a 'barrel_area' column or "
+                             "--barrel (A0)")
+        for name, arr in (("die_area", die_area), ("die_perimeter", perimeter),
+                          ("barrel_area", barrel_area)):
             _check_positive(source, lines, name, arr)
-        _check_barrel(source, lines, barrel_area, die_area, "barrel_area", "die_area")
+        _check_barrel(source, lines, barrel_area, die_area, "barrel_area", "die_area",
+                      scales["length"] ** 2, units["length"] + "^2")
         entry = model.entry_factor("general", None, die_area=die_area, barrel_area=barrel_area)
         land = model.land_factor("general", None, die_length, die_area=die_area,
                                  die_perimeter=perimeter)
@@ -475,8 +490,9 @@ def from_columns(raw, header_units, lines, geometry=None, velocity_kind=None, ba
     else:
         _check_positive(source, lines, size_col, die_size)
         _check_positive(source, lines, barrel_col, barrel_size)
-        _check_barrel(source, lines, barrel_size, die_size, barrel_col if barrel is None else "--barrel",
-                      size_col)
+        _check_barrel(source, lines, barrel_size, die_size,
+                      barrel_col if barrel is None else "--barrel", size_col,
+                      scales["length"], units["length"])
         entry = model.entry_factor(geometry, die_size, barrel_size)
         land = model.land_factor(geometry, die_size, die_length)
         ratio = model.area_ratio(geometry, die_size, barrel_size)
@@ -536,9 +552,10 @@ def _check_positive(source, lines, name, values, allow_zero=False):
                          + (f" and {bad.size - 5} more" if bad.size > 5 else ""))
 
 
-def _check_barrel(source, lines, barrel, die, barrel_name, die_name):
+def _check_barrel(source, lines, barrel, die, barrel_name, die_name, scale, unit):
     bad = np.flatnonzero(~(barrel > die))
     if bad.size:
         i = bad[0]
-        raise InputError(f"{source}: line {lines[i]}: {barrel_name} ({barrel[i]:g} SI) must exceed "
-                         f"{die_name} ({die[i]:g} SI): the die must be narrower than the barrel")
+        raise InputError(f"{source}: line {lines[i]}: {barrel_name} ({barrel[i] / scale:g} {unit}) "
+                         f"must exceed {die_name} ({die[i] / scale:g} {unit}): the die must be "
+                         "narrower than the barrel")

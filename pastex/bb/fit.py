@@ -163,7 +163,8 @@ class BBFitResult:
             out = {}
             for i, name in enumerate(bbm.PARAMETER_NAMES):
                 out[name] = {"value": values[i], "se": se[i],
-                             "ci95_covariance": list(ci_cov[i]), "ci95_bootstrap": list(ci_boot[i]),
+                             "ci95_covariance": list(ci_cov[i]),
+                             "ci95_bootstrap": list(ci_boot[i]),
                              "unit": units[name], "fixed": fixed[i]}
                 if se_boot is not None:
                     out[name]["se_bootstrap"] = se_boot[i]
@@ -280,8 +281,9 @@ def fit(data: BBData, model: int = 6, bootstrap: int = 1000, seed: int = 0) -> B
     for a in range(p):
         for b in range(a + 1, p):
             if abs(corr[a, b]) > CORRELATION_WARNING:
-                warnings.append(f"{names[a]} and {names[b]} are correlated (rho = {corr[a, b]:+.3f}): "
-                                "the data cannot separate them; widen the velocity range"
+                warnings.append(f"{names[a]} and {names[b]} are correlated "
+                                f"(rho = {corr[a, b]:+.3f}): the data cannot separate them; "
+                                "widen the velocity range"
                                 + (" or use --model 4" if model == 6 else ""))
     for k, i in enumerate(free):
         if theta[k] <= bbm.LOWER[i] * (1 + 1e-9) + 1e-12 or theta[k] >= bbm.UPPER[i] * (1 - 1e-9):
@@ -311,6 +313,8 @@ def fit(data: BBData, model: int = 6, bootstrap: int = 1000, seed: int = 0) -> B
             ci_boot[i] = params[i]
             se_boot[i] = 0.0
 
+    if "note" in info:
+        warnings.append(f"bootstrap: {info['note']}")
     two_stage, lines = _two_stage(data, model, p_ref, v_ref)
     if not two_stage.get("available"):
         warnings.append(f"two-stage fit not available: {two_stage['reason']}")
@@ -344,8 +348,9 @@ def _check_design(data: BBData, model: int) -> None:
     src = data.source or "data"
     n_vel = _levels(data.velocity).max() + 1
     if n_vel == 1:
+        v = data.velocity[0] / data.scales["velocity"]
         raise InputError(f"{src}: single velocity: every row has die velocity "
-                         f"{data.velocity[0] / data.scales['velocity']:g} {data.units['velocity']}; "
+                         f"{v:g} {data.units['velocity']}; "
                          "the velocity dependence cannot be determined: measure at 3 or more "
                          "velocities (2 or more with --model 4)")
     if model == 6 and n_vel < 3:
@@ -356,11 +361,11 @@ def _check_design(data: BBData, model: int) -> None:
     if _levels(ratio).max() + 1 == 1:
         x = data.bagley_x[0]
         raise InputError(f"{src}: single die length: every row has the same "
-                         f"{_bagley_label(data.geometry)} = {x:g}, so the entry and land terms are "
-                         "not separable; add dies of other land lengths")
+                         f"{_bagley_label(data.geometry)} = {x:g}, so the entry and land terms "
+                         "are not separable; add dies of other land lengths")
     if data.rows <= p:
-        raise InputError(f"{src}: {data.rows} rows, but the {model}-parameter model needs at least "
-                         f"{p + 1} (more rows than parameters, to estimate the scatter)")
+        raise InputError(f"{src}: {data.rows} rows, but the {model}-parameter model needs at "
+                         f"least {p + 1} (more rows than parameters, to estimate the scatter)")
 
 
 def _bagley_label(geometry):
@@ -455,7 +460,7 @@ class _Problem:
         n_ratio = np.zeros(counts.shape[0], int)
         for level in range(self.ratio_level.max() + 1):
             n_ratio += picked[:, self.ratio_level == level].any(axis=1)
-        return (n_vel >= self.n_vel_needed) & (n_ratio >= 2) & (picked.sum(axis=1) > p)
+        return (n_vel >= self.n_vel_needed) & (n_ratio >= 2) & (picked.sum(axis=1) >= p)
 
 
 def _levenberg_marquardt_batch(problem: _Problem, theta0, weights, max_iter=200, tol=1e-12):
@@ -499,7 +504,8 @@ def _levenberg_marquardt_batch(problem: _Problem, theta0, weights, max_iter=200,
         gain = cost[go] - cost_t
         idx = np.flatnonzero(go)
         upd = idx[better]
-        theta[upd], r[upd], jac[upd], cost[upd] = trial[better], r_t[better], jac_t[better], cost_t[better]
+        theta[upd], r[upd] = trial[better], r_t[better]
+        jac[upd], cost[upd] = jac_t[better], cost_t[better]
         lam[idx] = np.where(better, lm * 0.2, lm * 10.0)
         small_step = np.max(np.abs(trial - th) / (np.abs(th) + 1e-8), axis=1) < 1e-10
         done = (better & (gain <= tol * cost_t)) | small_step
@@ -518,16 +524,22 @@ def _bootstrap(problem: _Problem, theta, n_samples, seed):
     rng = np.random.default_rng(seed)
     n = problem.velocity.size
     counts = rng.multinomial(n, np.full(n, 1.0 / n), size=n_samples).astype(float)
-    for _ in range(100):
+    for _ in range(20):
         bad = ~problem.valid(counts)
         if not bad.any():
             break
         info["redrawn"] += int(bad.sum())
         counts[bad] = rng.multinomial(n, np.full(n, 1.0 / n), size=int(bad.sum()))
-    else:
-        raise InputError("bootstrap: resamples keep losing the die lengths or velocities the "
-                         "model needs; add rows or use --bootstrap 0")
-    start = np.repeat(theta[None, :], n_samples, axis=0)
+    # with very few rows most resamples lose a die length or a velocity: keep the rest
+    counts = counts[problem.valid(counts)]
+    info["valid"] = int(counts.shape[0])
+    if counts.shape[0] < 0.9 * n_samples:
+        info["note"] = (f"only {counts.shape[0]} of {n_samples} resamples could determine the "
+                        "model (too few rows): the bootstrap intervals are unreliable, use the "
+                        "covariance intervals")
+    if counts.shape[0] < 2:
+        return np.empty((0, len(problem.free))), info
+    start = np.repeat(theta[None, :], counts.shape[0], axis=0)
     samples, converged = _levenberg_marquardt_batch(problem, start, counts)
     # the rare resample the batch did not settle is refitted one by one
     for k in np.flatnonzero(~converged):
@@ -542,7 +554,8 @@ def _covariance(jac, s2):
     keep = sv > sv[0] * 1e-10
     inv = (vt[keep].T / sv[keep] ** 2) @ vt[keep]
     null = vt[~keep]
-    undetermined = [k for k in range(jac.shape[1]) if null.size and np.max(np.abs(null[:, k])) > 1e-3]
+    undetermined = [k for k in range(jac.shape[1])
+                    if null.size and np.max(np.abs(null[:, k])) > 1e-3]
     return s2 * inv, undetermined
 
 
@@ -615,7 +628,8 @@ def _two_stage(data: BBData, model: int, p_ref: float, v_ref: float):
             def fun(th, y=y, scale=scale):
                 return (th[0] + th[1] * vt ** th[2] - y) / scale
             lo, hi = [0.0, 0.0, 1e-6], [np.inf, np.inf, 2.0]
-            x0s = [[max(y.min(), 0) * 0.5 + 1e-6, max(np.ptp(y), 1e-6), m] for m in (0.5, 1.0, 1.5)]
+            x0s = [[max(y.min(), 0) * 0.5 + 1e-6, max(np.ptp(y), 1e-6), m]
+                   for m in (0.5, 1.0, 1.5)]
         else:
             def fun(th, y=y, scale=scale):
                 return (th[0] + th[1] * vt - y) / scale
@@ -638,7 +652,8 @@ def _two_stage(data: BBData, model: int, p_ref: float, v_ref: float):
     se[np.isnan(np.diag(full_cov))] = np.nan
     result.update(available=True, method="Bagley lines per velocity, then sigma(V), tau(V) "
                   "by bounded least squares",
-                  parameters={name: {"value": params[i], "se": se[i] if i in bbm.FREE[model] else 0.0}
+                  parameters={name: {"value": params[i],
+                                     "se": se[i] if i in bbm.FREE[model] else 0.0}
                               for i, name in enumerate(bbm.PARAMETER_NAMES)})
     return result, lines
 

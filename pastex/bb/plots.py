@@ -83,9 +83,11 @@ def pressure_velocity_plot(result: BBFitResult, path) -> Path:
         if data.geometry == "general":
             label = f"L S/A = {data.land[i]:.3g}, ln(A0/A) = {data.entry[i]:.3g}"
         else:
-            label = (f"{'D' if data.geometry == 'axisymmetric' else 'W'} = {data.die_size[i] / ls:.3g}, "
+            size = "D" if data.geometry == "axisymmetric" else "W"
+            label = (f"{size} = {data.die_size[i] / ls:.3g}, "
                      f"L = {data.die_length[i] / ls:.3g} {data.units['length']}")
-        ax.loglog(data.velocity[rows] / vs, data.pressure[rows] / ps, "o", color=colour, label=label)
+        ax.loglog(data.velocity[rows] / vs, data.pressure[rows] / ps, "o", color=colour,
+                  label=label)
         p = bbm.pressure(result.params, v_all, np.full(v_all.size, data.entry[i]),
                          np.full(v_all.size, data.land[i]))
         ax.loglog(v_all / vs, p / ps, "-", color=colour, lw=1)

@@ -46,7 +46,8 @@ def _parameters(fitted: dict):
         try:
             value = float(entry)
         except (TypeError, ValueError):
-            raise InputError(f"parameters: key 'parameters.{name}' must be a number, got {entry!r}") from None
+            raise InputError(f"parameters: key 'parameters.{name}' must be a number, "
+                             f"got {entry!r}") from None
         if not math.isfinite(value) or value < 0 or (name in ("m", "n") and value <= 0):
             raise InputError(f"parameters: 'parameters.{name}' = {value!r} must be finite and "
                              + ("> 0" if name in ("m", "n") else ">= 0"))
@@ -103,11 +104,17 @@ def predict(fitted: dict, die_length, velocity, die_size=None, barrel=None, geom
         raise InputError(f"parameters: key 'geometry' must be one of {', '.join(bbm.GEOMETRIES)}, "
                          f"got {fitted_geometry!r}")
     if geometry is not None and geometry != fitted_geometry:
-        raise InputError(f"--geometry {geometry}: the parameters were fitted for {fitted_geometry} "
-                         f"dies; {fitted_geometry} and {geometry} parameters are not "
-                         "interchangeable (the entry flows differ), refit with the right geometry")
+        raise InputError(f"--geometry {geometry}: the parameters were fitted for "
+                         f"{fitted_geometry} dies; {fitted_geometry} and {geometry} parameters "
+                         "are not interchangeable (the entry flows differ), refit with the "
+                         "right geometry")
     geometry = fitted_geometry
-    fit_units = dict(SI_UNITS, **((fitted.get("units") or {}).get("input") or {}))
+    stored = fitted.get("units")
+    stored = stored.get("input") if isinstance(stored, dict) else None
+    fit_units = dict(SI_UNITS, **(stored if isinstance(stored, dict) else {}))
+    for quantity in SI_UNITS:
+        if not isinstance(fit_units[quantity], str):
+            raise InputError(f"parameters: key 'units.input.{quantity}' must be a unit string")
     units = dict(fit_units, **{k: v for k, v in (units or {}).items() if v is not None})
     ls = unit_scale("length", units["length"], "length unit")[1]
     vs = unit_scale("velocity", units["velocity"], "velocity unit")[1]
@@ -115,7 +122,8 @@ def predict(fitted: dict, die_length, velocity, die_size=None, barrel=None, geom
     for quantity in ("length", "velocity", "pressure"):
         if (units[quantity] == "-") != (fit_units[quantity] == "-"):
             raise InputError(f"{quantity} unit {units[quantity]!r}: the fit was in "
-                             f"{fit_units[quantity]!r}; dimensionless and dimensional values do not mix")
+                             f"{fit_units[quantity]!r}; dimensionless and dimensional values "
+                             "do not mix")
 
     length = np.atleast_1d(np.asarray(die_length, float))
     vel = np.atleast_1d(np.asarray(velocity, float))
@@ -139,17 +147,19 @@ def predict(fitted: dict, die_length, velocity, die_size=None, barrel=None, geom
         size_si = barrel_si = None
     else:
         if die_size is None or not (float(die_size) > 0):
-            raise InputError(f"--die: give the die {'diameter D' if geometry == 'axisymmetric' else 'width W'} (> 0)")
+            what = "diameter D" if geometry == "axisymmetric" else "width W"
+            raise InputError(f"--die: give the die {what} (> 0)")
         if barrel is None:
             barrels = fitted.get("barrel_size") or []
-            if len(barrels) != 1:
+            if not isinstance(barrels, list) or len(barrels) != 1:
                 raise InputError("--barrel: the fit had no single barrel size; give --barrel")
             barrel_si = float(barrels[0])
         else:
             barrel_si = float(barrel) * ls
         size_si = float(die_size) * ls
         if not barrel_si > size_si:
-            raise InputError("--barrel must exceed --die: the die must be narrower than the barrel")
+            raise InputError("--barrel must exceed --die: the die must be narrower than the "
+                             "barrel")
         entry = bbm.entry_factor(geometry, size_si, barrel_si)
         land = bbm.land_factor(geometry, size_si, length_grid * ls)
         ratio = float(bbm.area_ratio(geometry, size_si, barrel_si))
@@ -160,7 +170,8 @@ def predict(fitted: dict, die_length, velocity, die_size=None, barrel=None, geom
     tau = params[3] + params[4] * v_si ** params[5]
     p_entry, p_land = sigma * entry, tau * land
     total = p_entry + p_land
-    out = {"geometry": geometry, "units": {k: units[k] for k in ("length", "velocity", "pressure")},
+    out = {"geometry": geometry,
+           "units": {k: units[k] for k in ("length", "velocity", "pressure")},
            "die_size": None if size_si is None else size_si / ls,
            "barrel_size": None if barrel_si is None else barrel_si / ls,
            "die_length": (length_grid).tolist(), "velocity": (v_si / vs).tolist(),

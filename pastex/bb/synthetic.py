@@ -1,4 +1,7 @@
-"""Synthetic extrusion data from known Benbow-Bridgwater parameters (tests, examples, benchmarks)."""
+"""Synthetic extrusion data from known Benbow-Bridgwater parameters.
+
+Used by the tests, the example data set and the benchmark.
+"""
 
 from __future__ import annotations
 

@@ -32,9 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="bb_command", metavar="{fit,predict}")
 
     f = sub.add_parser("fit", help="fit the Benbow-Bridgwater parameters to a CSV of measurements",
-                       description="Fit sigma0, alpha, m, tau0, beta, n (m = n = 1 with --model 4) "
-                       "to extrusion pressures; one-stage fit in ln P is the answer, the two-stage "
-                       "Bagley method is reported alongside.")
+                       description="Fit sigma0, alpha, m, tau0, beta, n (m = n = 1 with "
+                       "--model 4) to extrusion pressures; the one-stage fit in ln P is the "
+                       "answer, the two-stage Bagley method is reported alongside.")
     f.add_argument("data", help="CSV, one row per measurement")
     f.add_argument("--geometry", choices=("axisymmetric", "planar", "general"),
                    help="die geometry (default: from the shape or die-size column)")
@@ -44,8 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="the velocity column is the die-land velocity (default) or the ram "
                    "velocity (converted by the area ratio)")
     f.add_argument("--barrel", type=float, default=None,
-                   help="barrel diameter D0 or width W0 in the die-size unit (area A0 for general), "
-                   "if there is no barrel column")
+                   help="barrel diameter D0 or width W0 in the die-size unit (area A0 for "
+                   "general), if there is no barrel column")
     f.add_argument("--length-unit", help="unit of length columns without one in the header")
     f.add_argument("--velocity-unit", help="unit of the velocity column if not in the header")
     f.add_argument("--pressure-unit", help="unit of the pressure column if not in the header")
@@ -55,7 +55,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     f.add_argument("--out", metavar="DIR", help="write fit.json, fit.csv and PNG plots into DIR")
     f.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
 
-    p = sub.add_parser("predict", help="pressure of a die at given velocities from fitted parameters",
+    p = sub.add_parser("predict",
+                       help="pressure of a die at given velocities from fitted parameters",
                        description="Extrusion pressure from a fit.json, for die design. Lengths "
                        "and velocities are in the fit's input units unless flags say otherwise.")
     p.add_argument("params", help="fit.json (or the --json output of 'pastex bb fit')")
@@ -154,8 +155,13 @@ def _write_table(summary, path: Path) -> None:
         writer = csv.writer(fh)
         writer.writerow(header)
         for row in summary["table"]:
-            writer.writerow(["" if row[k] is None else (f"{row[k]:.10g}" if isinstance(row[k], float)
-                                                        else row[k]) for k in keys])
+            writer.writerow([_cell(row[k]) for k in keys])
+
+
+def _cell(value):
+    if value is None:
+        return ""
+    return f"{value:.10g}" if isinstance(value, float) else value
 
 
 def _fmt(x, spec=".4g"):
@@ -178,7 +184,8 @@ def _report(s: dict) -> str:
                 continue
             cc, cb = p["ci95_covariance"], p["ci95_bootstrap"]
             lines.append(f"  {name:7s} {_fmt(p['value'])}  {_fmt(p['se'], '.3g')}  "
-                         f"[{_fmt(cc[0])}, {_fmt(cc[1])}]  [{_fmt(cb[0])}, {_fmt(cb[1])}]  {p['unit']}")
+                         f"[{_fmt(cc[0])}, {_fmt(cc[1])}]  [{_fmt(cb[0])}, {_fmt(cb[1])}]  "
+                         f"{p['unit']}")
         lines.append("")
     names = s["correlation"]["names"]
     lines.append("correlation: " + " ".join(f"{n:>7s}" for n in names))
@@ -188,7 +195,8 @@ def _report(s: dict) -> str:
     lines.append("")
     if ts.get("available"):
         lines.append("two-stage (Bagley lines, then sigma(V), tau(V)), SI:")
-        lines.append("  " + "  ".join(f"{n}={_fmt(p['value'])}" for n, p in ts["parameters"].items()))
+        lines.append("  " + "  ".join(f"{n}={_fmt(p['value'])}"
+                                      for n, p in ts["parameters"].items()))
     else:
         lines.append(f"two-stage: not available ({ts.get('reason')})")
     label = {"axisymmetric": "L/D", "planar": "L/W", "general": "L S/A"}[s["geometry"]]
