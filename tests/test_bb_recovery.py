@@ -150,3 +150,42 @@ def test_narrow_velocity_range_warns_about_correlation():
     assert any("correlated" in w and "sigma0" in w for w in result.warnings)
     i, j = 0, 1
     assert abs(result.correlation[i, j]) > 0.95
+
+
+def test_general_geometry_reproduces_the_axisymmetric_fit(tmp_path):
+    from pastex.bb import read_csv
+
+    geometry, model, true, dies, lengths, velocities, barrel = CASES["axisymmetric-4"]
+    rows = synthetic_rows(geometry, true, [1.5, 2.0], lengths, velocities, barrel, seed=9)
+    round_ = tmp_path / "round.csv"
+    general = tmp_path / "general.csv"
+    table = list(zip(rows["die_size"], rows["die_length"], rows["velocity"], rows["pressure"]))
+    round_.write_text("die_diameter [mm],die_length [mm],velocity [mm/s],pressure [MPa]\n"
+                      + "".join(f"{d:.17g},{L:.17g},{v:.17g},{p:.17g}\n" for d, L, v, p in table))
+    general.write_text("die_area [mm^2],die_perimeter [mm],barrel_area [mm^2],die_length [mm],"
+                       "velocity [mm/s],pressure [MPa]\n"
+                       + "".join(f"{np.pi * d**2 / 4:.17g},{np.pi * d:.17g},"
+                                 f"{np.pi * barrel**2 / 4:.17g},{L:.17g},{v:.17g},{p:.17g}\n"
+                                 for d, L, v, p in table))
+    a = fit(read_csv(round_, barrel=barrel), model=4, bootstrap=0)
+    b = fit(read_csv(general), model=4, bootstrap=0)
+    assert b.geometry == "general"
+    np.testing.assert_allclose(b.params, a.params, rtol=1e-7)
+    # two die sizes: each velocity level has two Bagley lines sharing sigma and tau
+    assert len(a.bagley_lines) == 10 and a.two_stage["available"]
+
+
+def test_without_shared_velocities_only_the_one_stage_fit_is_given():
+    geometry, model, true, dies, lengths, _, barrel = CASES["planar-4"]
+    parts = [synthetic_rows(geometry, true, dies, [length], np.geomspace(1, 50, 5) * (1 + 0.1 * k),
+                            barrel, seed=k) for k, length in enumerate(lengths)]
+    rows = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+    data = from_arrays(geometry, rows["die_size"], rows["die_length"], rows["velocity"],
+                       rows["pressure"], rows["barrel_size"], units=UNITS)
+    result = fit(data, model=4, bootstrap=100)
+    assert not result.two_stage["available"]
+    assert "same velocities" in result.two_stage["reason"]
+    assert any(w.startswith("two-stage fit not available") for w in result.warnings)
+    values, se, _, _ = result.in_input_units()
+    for i in bbm.FREE[4]:
+        assert abs(values[i] - true[i]) < 3 * se[i]

@@ -556,6 +556,6 @@ def _check_barrel(source, lines, barrel, die, barrel_name, die_name, scale, unit
     bad = np.flatnonzero(~(barrel > die))
     if bad.size:
         i = bad[0]
-        raise InputError(f"{source}: line {lines[i]}: {barrel_name} ({barrel[i] / scale:g} {unit}) "
-                         f"must exceed {die_name} ({die[i] / scale:g} {unit}): the die must be "
+        raise InputError(f"{source}: line {lines[i]}: {barrel_name} "
+                         f"({barrel[i] / scale:g} {unit}) must exceed {die_name} ({die[i] / scale:g} {unit}): the die must be "
                          "narrower than the barrel")
