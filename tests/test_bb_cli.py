@@ -53,6 +53,8 @@ def test_fit_json_and_out_directory(tmp_path, capsys):
         assert line["slope"] == pytest.approx(4 * tau_true, rel=0.15)
     assert sorted(p.name for p in out.iterdir()) == sorted(
         ["fit.json", "fit.csv", "bagley.png", "pressure_velocity.png", "residuals.png"])
+    for png in ("bagley.png", "pressure_velocity.png", "residuals.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert json.loads((out / "fit.json").read_text())["parameters"] == result["parameters"]
     table = (out / "fit.csv").read_text().splitlines()
     assert table[0].startswith("line,die_size [mm]") and len(table) == 16

@@ -116,6 +116,8 @@ def residual_plot(result: BBFitResult, path) -> Path:
         for k in (-2, 2):
             ax.axhline(k * result.relative_noise, color="grey", ls=":", lw=0.8)
         ax.set_xscale("log")
+        # minor labels of a short log axis collide
+        ax.xaxis.set_minor_formatter(plt.NullFormatter())
         ax.set_xlabel(xl)
     a1.set_ylabel("ln P_fit - ln P  (dotted: +-2 s)")
     fig.suptitle(f"residuals, R^2 = {result.r_squared:.4f}, s = {result.relative_noise:.3g}",
