@@ -4,7 +4,8 @@ Incompressible (S = 0), Kozeny-Carman k(phi), phi and source changing every
 call (a smooth pattern drifting by 0.05 rad per call, k changing by up to
 ~+-5% per call), as a coupler would hand them over. One core.
 
-Prints a table and, last, one JSON line with ``ms_per_solve_1e4``,
+Times are CPU milliseconds of this process (see ``time_calls``). Prints a
+table and, last, one JSON line with ``ms_per_solve_1e4``,
 ``ms_per_solve_1e5``, ``exponent`` (fit of log time vs log cells) and
 ``ratio_vs_fipy_default`` (FiPy default time / ours, at 1e5 cells).
 
@@ -52,19 +53,24 @@ def fields(solver, call):
 def time_calls(solver, calls):
     """First-call time and mean time of the following calls [ms].
 
-    The mean includes every preconditioner rebuild the calls trigger.
+    The mean includes every preconditioner rebuild the calls trigger. Times
+    are CPU time of this (single-threaded) process, which other jobs on the
+    shared machine disturb much less than wall time; the wall-clock mean is
+    returned too.
     """
     phi, src = fields(solver, 0)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     solver.solve(phi, src)
-    first = time.perf_counter() - t0
-    times = []
+    first = time.process_time() - t0
+    cpu, wall = [], []
     for call in range(1, calls + 1):
         phi, src = fields(solver, call)
-        t0 = time.perf_counter()
+        t0, w0 = time.process_time(), time.perf_counter()
         solver.solve(phi, src)
-        times.append(time.perf_counter() - t0)
-    return 1e3 * first, 1e3 * float(np.mean(times)), solver.pressure.copy()
+        cpu.append(time.process_time() - t0)
+        wall.append(time.perf_counter() - w0)
+    return (1e3 * first, 1e3 * float(np.mean(cpu)), solver.pressure.copy(),
+            1e3 * float(np.mean(wall)))
 
 
 def main():
@@ -76,7 +82,7 @@ def main():
     sizes = [3e3, 1e4, 3e4, 1e5]
     rows = {}
     print(f"{'cells':>8} {'solver':>7} {'first ms':>9} {'ms/solve':>9} "
-          f"{'rebuilds':>8} {'CG its/solve':>12}")
+          f"{'wall ms':>9} {'rebuilds':>8} {'CG its/solve':>12}")
     for target in sizes:
         for method in ("auto", "direct", "amg"):
             if method != "auto" and target not in (1e4, 1e5):
@@ -87,23 +93,24 @@ def main():
             for _ in range(2):
                 solver = make_solver(int(target), method)
                 runs.append((time_calls(solver, calls), solver))
-            (first, mean, p), solver = min(runs, key=lambda r: r[0][1])
+            (first, mean, p, wall), solver = min(runs,
+                                                 key=lambda r: r[0][1])
             st = solver.stats
             rows[(target, method)] = (solver.n_cells, first, mean, p)
             print(f"{solver.n_cells:8d} {method:>7} {first:9.1f} {mean:9.1f} "
-                  f"{st['rebuilds']:8d} "
+                  f"{wall:9.1f} {st['rebuilds']:8d} "
                   f"{st['iterations'] / max(st['solves'] - 1, 1):12.1f}")
     fipy = {}
     for target in (1e4, 1e5):
         solver = make_solver(int(target), "fipy")
         n_calls = 3 if target == 1e5 else 6
-        first, mean, p = time_calls(solver, n_calls)
+        first, mean, p, wall = time_calls(solver, n_calls)
         fipy[target] = mean
         check = make_solver(int(target), "auto")
         ours = check.solve(*fields(check, n_calls))
         diff = np.abs(p - ours).max() / np.abs(p).max()
         print(f"{solver.n_cells:8d} {'fipy':>7} {first:9.1f} {mean:9.1f} "
-              f"{'':8} {'':12}  max rel diff to ours {diff:.1e}")
+              f"{wall:9.1f} {'':8} {'':12}  max rel diff to ours {diff:.1e}")
     cells = np.array([rows[(t, "auto")][0] for t in sizes], float)
     ms = np.array([rows[(t, "auto")][2] for t in sizes])
     exponent = float(np.polyfit(np.log(cells), np.log(ms), 1)[0])
