@@ -228,6 +228,7 @@ void PairLubricatePastex::pair_coeffs(double ri, double rj, int model, Coeffs &c
   const double p = ri * rj;
   const double s2 = s * s;
   const double is3 = 1.0 / (s2 * s);
+  c.radsum = s;
   c.dij = 2.0 * p / s;
   c.inv_radsum2 = 2.0 / s;
   if (model == FULL) {
@@ -266,20 +267,22 @@ void PairLubricatePastex::compute(int eflag, int vflag)
 {
   ev_init(eflag, vflag);
 
-  double **x = atom->x;
-  double **v = atom->v;
-  double **f = atom->f;
-  double **omega = atom->omega;
-  double **torque = atom->torque;
-  const double *radius = atom->radius;
-  const int *type = atom->type;
+  // per-atom arrays are contiguous (memory->create): index them flat, which
+  // saves the row-pointer load of double** in the inner loop
+  const double *const x = atom->x[0];
+  const double *const v = atom->v[0];
+  const double *const omega = atom->omega[0];
+  double *const f = atom->f[0];
+  double *const torque = atom->torque[0];
+  const double *const radius = atom->radius;
+  const int *const type = atom->type;
   const int nlocal = atom->nlocal;
   const int newton_pair = force->newton_pair;
 
   const int inum = list->inum;
-  const int *ilist = list->ilist;
-  const int *numneigh = list->numneigh;
-  int **firstneigh = list->firstneigh;
+  const int *const ilist = list->ilist;
+  const int *const numneigh = list->numneigh;
+  int **const firstneigh = list->firstneigh;
 
   const double six_pi_eta = 6.0 * PASTEX_PI * eta;
   const double eight_pi_eta = 8.0 * PASTEX_PI * eta;
@@ -288,40 +291,38 @@ void PairLubricatePastex::compute(int eflag, int vflag)
 
   for (int ii = 0; ii < inum; ii++) {
     const int i = ilist[ii];
-    const double xi0 = x[i][0], xi1 = x[i][1], xi2 = x[i][2];
+    const double xi0 = x[3 * i], xi1 = x[3 * i + 1], xi2 = x[3 * i + 2];
     const double radi = radius[i];
     const int itype = type[i];
-    const int *jlist = firstneigh[i];
+    const int *const jlist = firstneigh[i];
     const int jnum = numneigh[i];
-    const double *cutsqi = cutsq[itype];
+    const Coeffs *const tablei = table[itype];
 
     for (int jj = 0; jj < jnum; jj++) {
       const int j = jlist[jj] & NEIGHMASK;
-      const double delx = xi0 - x[j][0];
-      const double dely = xi1 - x[j][1];
-      const double delz = xi2 - x[j][2];
+      const double delx = xi0 - x[3 * j];
+      const double dely = xi1 - x[3 * j + 1];
+      const double delz = xi2 - x[3 * j + 2];
       const double rsq = delx * delx + dely * dely + delz * delz;
       const int jtype = type[j];
-      if (rsq >= cutsqi[jtype]) continue;
-
       const double radj = radius[j];
-      const double radsum = radi + radj;
-      // cheap reject before the sqrt: r >= a_i + a_j + h_max d_ij
-      const double dij = 2.0 * radi * radj / radsum;
-      const double rout = radsum + hmax * dij;
-      if (rsq >= rout * rout) continue;
 
-      const Coeffs *c = &table[itype][jtype];
+      // tabulated coefficients when the radii are those of the table (the
+      // usual case), else computed for this pair
+      const Coeffs *c = &tablei[jtype];
       if (radi != c->ri || radj != c->rj) {
         pair_coeffs(radi, radj, model, cpair);
         c = &cpair;
       }
+      // outer cutoff r < a_i + a_j + h_max d_ij, tested on r^2 before the sqrt
+      const double rout = c->radsum + hmax * c->dij;
+      if (rsq >= rout * rout) continue;
 
       const double r = sqrt(rsq);
       const double rinv = 1.0 / r;
       const double nx = delx * rinv, ny = dely * rinv, nz = delz * rinv;
-      double h = r - radsum;
-      const double hfloor = hmin * dij;
+      double h = r - c->radsum;
+      const double hfloor = hmin * c->dij;
       if (h < hfloor) h = hfloor;    // seed eq. 3.10
       const double xi = h * c->inv_radsum2;
       const double lnxi = -log(xi);    // ln(1/xi) > 0 since xi < h_max < 1
@@ -330,8 +331,9 @@ void PairLubricatePastex::compute(int eflag, int vflag)
       const double ash = (c->sh1 + c->sh2 * xi) * lnxi;
 
       // surface velocity difference at the point of closest approach:
-      // v_i + w_i x (-a_i n) - v_j - w_j x (a_j n) = dv_c - (a_i w_i + a_j w_j) x n
-      const double *vi = v[i], *vj = v[j], *wi = omega[i], *wj = omega[j];
+      // v_i + w_i x (-a_i n) - v_j - w_j x (a_j n) = v_i - v_j - (a_i w_i + a_j w_j) x n
+      const double *const vi = v + 3 * i, *const vj = v + 3 * j;
+      const double *const wi = omega + 3 * i, *const wj = omega + 3 * j;
       const double wsx = radi * wi[0] + radj * wj[0];
       const double wsy = radi * wi[1] + radj * wj[1];
       const double wsz = radi * wi[2] + radj * wj[2];
@@ -352,10 +354,11 @@ void PairLubricatePastex::compute(int eflag, int vflag)
       const double ty = nz * fx - nx * fz;
       const double tz = nx * fy - ny * fx;
 
-      f[i][0] += fx;
-      f[i][1] += fy;
-      f[i][2] += fz;
-      double *ti = torque[i];
+      double *const fi = f + 3 * i;
+      double *const ti = torque + 3 * i;
+      fi[0] += fx;
+      fi[1] += fy;
+      fi[2] += fz;
       ti[0] -= radi * tx;
       ti[1] -= radi * ty;
       ti[2] -= radi * tz;
@@ -376,10 +379,11 @@ void PairLubricatePastex::compute(int eflag, int vflag)
       }
 
       if (newton_pair || j < nlocal) {
-        f[j][0] -= fx;
-        f[j][1] -= fy;
-        f[j][2] -= fz;
-        double *tj = torque[j];
+        double *const fj = f + 3 * j;
+        double *const tj = torque + 3 * j;
+        fj[0] -= fx;
+        fj[1] -= fy;
+        fj[2] -= fz;
         tj[0] += pj_c * pwx - radj * tx;
         tj[1] += pj_c * pwy - radj * ty;
         tj[2] += pj_c * pwz - radj * tz;

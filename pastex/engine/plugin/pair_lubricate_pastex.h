@@ -39,6 +39,7 @@ class PairLubricatePastex : public Pair {
     double pui2;    // pump of i, xi ln(1/xi) coefficient [length^3]
     double puj1;    // pump of j, ln(1/xi) coefficient [length^3]
     double puj2;    // pump of j, xi ln(1/xi) coefficient [length^3]
+    double radsum;  // a_i + a_j [length]
     double dij;     // reduced diameter d_ij = 2 a_i a_j / (a_i + a_j) [length]
     double inv_radsum2;  // 2 / (a_i + a_j): xi = h_eff * inv_radsum2 [1/length]
     double ri, rj;  // the radii these coefficients are for [length]
