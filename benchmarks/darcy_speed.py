@@ -100,6 +100,24 @@ def main():
             print(f"{solver.n_cells:8d} {method:>7} {first:9.1f} {mean:9.1f} "
                   f"{wall:9.1f} {st['rebuilds']:8d} "
                   f"{st['iterations'] / max(st['solves'] - 1, 1):12.1f}")
+    # Particle side: locate 1e5 points and read their gradient, cold and
+    # with the previous step's cells as the guess.
+    solver = make_solver(int(1e5), "auto")
+    solver.solve(*fields(solver, 0))
+    rng = np.random.default_rng(0)
+    pts = np.column_stack([rng.uniform(0, 96, 400000),
+                           rng.uniform(-16, 16, 400000)])
+    pts = pts[(pts[:, 0] < 64) | (np.abs(pts[:, 1]) < 4)][:100000]
+    solver.locate(pts[:10])                       # build the bucket grid
+    t0 = time.process_time()
+    cells = solver.locate(pts)
+    locate_ms = 1e3 * (time.process_time() - t0)
+    moved = pts + rng.normal(0.0, 0.02, pts.shape)
+    t0 = time.process_time()
+    solver.gradient_at(moved, solver.locate(moved, guess=cells))
+    gradient_at_ms = 1e3 * (time.process_time() - t0)
+    print(f"1e5 points: locate {locate_ms:.1f} ms, locate with guess + "
+          f"gradient_at {gradient_at_ms:.1f} ms")
     fipy = {}
     for target in (1e4, 1e5):
         solver = make_solver(int(target), "fipy")
@@ -111,9 +129,9 @@ def main():
         diff = np.abs(p - ours).max() / np.abs(p).max()
         print(f"{solver.n_cells:8d} {'fipy':>7} {first:9.1f} {mean:9.1f} "
               f"{wall:9.1f} {'':8} {'':12}  max rel diff to ours {diff:.1e}")
-    cells = np.array([rows[(t, "auto")][0] for t in sizes], float)
+    cells_fit = np.array([rows[(t, "auto")][0] for t in sizes], float)
     ms = np.array([rows[(t, "auto")][2] for t in sizes])
-    exponent = float(np.polyfit(np.log(cells), np.log(ms), 1)[0])
+    exponent = float(np.polyfit(np.log(cells_fit), np.log(ms), 1)[0])
     result = {
         "ms_per_solve_1e4": round(rows[(1e4, "auto")][2], 2),
         "ms_per_solve_1e5": round(rows[(1e5, "auto")][2], 2),
@@ -123,7 +141,9 @@ def main():
                                            / rows[(1e4, "auto")][2], 2),
         "fipy_default_ms_1e4": round(fipy[1e4], 1),
         "fipy_default_ms_1e5": round(fipy[1e5], 1),
-        "cells": [int(c) for c in cells],
+        "ms_locate_1e5_points": round(locate_ms, 1),
+        "ms_gradient_at_1e5_points_with_guess": round(gradient_at_ms, 1),
+        "cells": [int(c) for c in cells_fit],
         "calls": calls,
     }
     print(json.dumps(result))

@@ -119,6 +119,10 @@ def test_locate_finds_the_containing_cell():
     verts = solver._fipy.points[solver._fipy.cells[cells]]
     lo, hi = verts.min(axis=1), verts.max(axis=1)
     assert np.all((pts >= lo - 1e-12) & (pts <= hi + 1e-12))
+    # A guess from a previous step gives the same answer.
+    moved = pts + rng.normal(0.0, 0.05, pts.shape)
+    np.testing.assert_array_equal(solver.locate(moved, guess=cells),
+                                  solver.locate(moved))
     # Outside points get their nearest cell.
     far = solver.locate(np.array([[20.0, 0.3]]))
     assert far[0] == np.argmin(np.linalg.norm(solver.cell_centers
@@ -155,6 +159,10 @@ def test_inactive_cells_equal_a_shorter_mesh(ram):
     assert long.boundary_flow("ram") == pytest.approx(
         short.boundary_flow("left"), rel=1e-9, abs=1e-14)
     assert long.boundary_flow("left") == 0.0   # behind the ram: ignored
+    # Re-setting the same ram keeps the preconditioner.
+    pc = long._precond
+    long.set_ram_position(3.0, ram=ram)
+    assert long._precond is pc
     terms = long.volume_balance()
     assert terms["outflow"] == pytest.approx(terms["production"], rel=1e-10)
 
@@ -218,6 +226,16 @@ def test_triangle_mesh_conserves_and_solves_linear_channel():
     assert solver.boundary_flow("right") == pytest.approx(
         -solver.boundary_flow("left"), rel=1e-12)
     assert np.all((p > 0) & (p < 4))
+    # Point location on triangles: each point inside its triangle.
+    pts = np.random.default_rng(5).uniform([0, 0], [4, 1], (300, 2))
+    cells = solver.locate(pts)
+    v = mesh.points[:, :2]
+    for i in (0, 1, 2):
+        a = v[solver._fipy.cells[cells, i]]
+        b = v[solver._fipy.cells[cells, (i + 1) % 3]]
+        cross = ((b - a)[:, 0] * (pts - a)[:, 1]
+                 - (b - a)[:, 1] * (pts - a)[:, 0])
+        assert np.all(cross >= -1e-12)
 
 
 def test_clamping_warns_and_bounds_k():

@@ -281,7 +281,9 @@ class DarcySolver:
             raise InputError("mesh has two faces between the same two cells")
 
         self._tree = None
+        self._loc = None
         self._precond = None
+        self.active = None
         self.set_active(np.ones(n, dtype=bool))
         self.stats = {"solves": 0, "iterations": 0, "rebuilds": 0}
         self.n_clamped = 0
@@ -344,6 +346,12 @@ class DarcySolver:
         if not isinstance(ram, _CONDITIONS):
             raise InputError(f"ram condition must be FixedPressure, NoFlux or "
                              f"PrescribedFlux, got {ram!r}")
+        if (getattr(self, "active", None) is not None
+                and np.array_equal(mask, self.active)
+                and repr(ram) == repr(self.ram)):
+            # A coupler calls this every step: keep the preconditioner when
+            # the ram has not crossed a cell centre.
+            return
         fi = self._interior
         a1, a2 = mask[self._c1[fi]], mask[self._c2[fi]]
         edge = a1 != a2
@@ -760,13 +768,67 @@ class DarcySolver:
             self._grad = g
         return self._grad
 
-    def locate(self, points):
+    def _locator(self):
+        """Edge half-planes of every cell and a bucket grid of candidates.
+
+        Each cell is the intersection of four half-planes
+        A x + B y + C >= 0 (counter-clockwise edges; triangles repeat their
+        first edge). The bucket grid (about one bucket per cell) lists, per
+        bucket, the cells whose bounding box overlaps it.
+        """
+        if self._loc is not None:
+            return self._loc
+        cells, verts = self._fipy.cells, self._fipy.points
+        tri = cells[:, 3] < 0
+        a = cells.copy()
+        b = np.roll(cells, -1, axis=1)
+        b[tri, 2] = cells[tri, 0]
+        a[tri, 3], b[tri, 3] = cells[tri, 0], cells[tri, 1]
+        x0, y0 = verts[a, 0], verts[a, 1]
+        ex, ey = verts[b, 0] - x0, verts[b, 1] - y0
+        # Relative tolerance so that points on an edge count as inside.
+        slack = 1e-12 * (ex ** 2 + ey ** 2)
+        planes = np.stack([-ey, ex, ey * x0 - ex * y0 + slack], axis=2)
+        corner = verts[np.where(cells >= 0, cells, cells[:, :1])]
+        lo, hi = corner.min(axis=1), corner.max(axis=1)
+        origin = lo.min(axis=0)
+        extent = hi.max(axis=0) - origin
+        size = np.sqrt(np.prod(extent) / self.n_cells)
+        shape = np.maximum(np.ceil(extent / size).astype(np.int64), 1)
+        i_lo = np.clip(((lo - origin) / size).astype(np.int64), 0, shape - 1)
+        i_hi = np.clip(((hi - origin) / size).astype(np.int64), 0, shape - 1)
+        span = i_hi - i_lo + 1
+        counts = span[:, 0] * span[:, 1]
+        owner = np.repeat(np.arange(self.n_cells), counts)
+        offset = np.arange(counts.sum()) - np.repeat(np.cumsum(counts)
+                                                     - counts, counts)
+        bx = i_lo[owner, 0] + offset % span[owner, 0]
+        by = i_lo[owner, 1] + offset // span[owner, 0]
+        bucket = by * shape[0] + bx
+        order = np.argsort(bucket, kind="stable")
+        ptr = np.zeros(shape[0] * shape[1] + 1, dtype=np.int64)
+        np.add.at(ptr, bucket + 1, 1)
+        self._loc = dict(planes=planes, origin=origin, size=size, shape=shape,
+                         ptr=np.cumsum(ptr), members=owner[order])
+        return self._loc
+
+    def _contains(self, pts, cells):
+        """True where pts[i] lies in cell cells[i] (boundary included)."""
+        planes = self._locator()["planes"][cells]          # (m, 4, 3)
+        side = (planes[..., 0] * pts[:, 0, None]
+                + planes[..., 1] * pts[:, 1, None] + planes[..., 2])
+        return np.all(side >= 0.0, axis=1)
+
+    def locate(self, points, guess=None):
         """Index of the cell containing each point (vectorised).
 
         Parameters
         ----------
         points : array, shape (m, 2) or (m, 3)
             Coordinates [length] (z ignored).
+        guess : int array, shape (m,), optional
+            Cells to try first (e.g. the previous step's result for
+            particles, which rarely leave their cell between steps).
 
         Returns
         -------
@@ -774,48 +836,57 @@ class DarcySolver:
             Cell index; points outside the mesh get their nearest cell.
         """
         pts = np.asarray(points, dtype=float)[:, :2]
-        if self._tree is None:
-            self._tree = cKDTree(self.cell_centers)
-        cells, verts = self._fipy.cells, self._fipy.points
-        nvert = np.where(cells[:, 3] < 0, 3, 4)
+        loc = self._locator()
         result = np.full(len(pts), -1, dtype=np.int64)
         todo = np.arange(len(pts))
-        nearest = None
-        for kq in (4, 16):
-            kq = min(kq, self.n_cells)
-            _, cand = self._tree.query(pts[todo], k=kq)
-            cand = cand.reshape(len(todo), kq)
-            if nearest is None:
-                nearest = cand[:, 0].copy()
-            for j in range(kq):
-                c = cand[:, j]
-                inside = np.ones(len(todo), dtype=bool)
-                for i in range(4):
-                    a = cells[c, i]
-                    b = np.where((i + 1) < nvert[c], cells[c, (i + 1) % 4],
-                                 cells[c, 0])
-                    valid = i < nvert[c]
-                    e = verts[b] - verts[a]
-                    r = pts[todo] - verts[a]
-                    cross = e[:, 0] * r[:, 1] - e[:, 1] * r[:, 0]
-                    tol = 1e-12 * (np.abs(e).sum(axis=1) ** 2)
-                    inside &= ~valid | (cross >= -tol)
-                hit = inside & (result[todo] < 0)
-                result[todo[hit]] = c[hit]
-            left = result[todo] < 0
-            todo, nearest = todo[left], nearest[left]
+        if guess is not None:
+            guess = np.asarray(guess, dtype=np.int64)
+            ok = (guess >= 0) & (guess < self.n_cells)
+            ok[ok] = self._contains(pts[ok], guess[ok])
+            result[ok] = guess[ok]
+            todo = np.flatnonzero(~ok)
+        # Candidates from the bucket grid, tried one rank at a time.
+        ij = np.floor((pts[todo] - loc["origin"]) / loc["size"]).astype(
+            np.int64)
+        inside_grid = np.all((ij >= 0) & (ij < loc["shape"]), axis=1)
+        todo, ij = todo[inside_grid], ij[inside_grid]
+        bucket = ij[:, 1] * loc["shape"][0] + ij[:, 0]
+        first, n_cand = loc["ptr"][bucket], np.diff(loc["ptr"])[bucket]
+        rank = 0
+        while len(todo):
+            live = n_cand > rank
+            todo, first, n_cand = todo[live], first[live], n_cand[live]
             if len(todo) == 0:
                 break
-        result[todo] = nearest
+            cand = loc["members"][first + rank]
+            hit = self._contains(pts[todo], cand)
+            result[todo[hit]] = cand[hit]
+            todo, first, n_cand = todo[~hit], first[~hit], n_cand[~hit]
+            rank += 1
+        lost = np.flatnonzero(result < 0)
+        if len(lost):
+            # Outside the mesh: the nearest cell centre.
+            if self._tree is None:
+                self._tree = cKDTree(self.cell_centers)
+            result[lost] = self._tree.query(pts[lost], k=1)[1]
         return result
 
-    def gradient_at(self, points):
+    def gradient_at(self, points, cells=None):
         """Pressure gradient [pressure/length] at arbitrary points, (m, 2).
 
         The gradient of the containing cell (piecewise constant, first
         order); points outside the mesh take the nearest cell's value.
+
+        Parameters
+        ----------
+        points : array, shape (m, 2) or (m, 3)
+            Coordinates [length].
+        cells : int array, shape (m,), optional
+            Containing cells from :meth:`locate` (skips the search).
         """
-        return self.gradient()[self.locate(points)]
+        if cells is None:
+            cells = self.locate(points)
+        return self.gradient()[cells]
 
     def face_flux(self):
         """Darcy volume flow [length^3/time] through every face.
