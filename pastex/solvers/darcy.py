@@ -298,9 +298,9 @@ class DarcySolver:
         self._kind = np.full(nf, _NOFLUX, dtype=np.int8)
         self._p_b = np.zeros(nf)
         self._g_b = np.zeros(nf)
-        owner = {}
+        owner = np.full(nf, -1, dtype=np.int64)
         self.boundaries = dict(boundaries)
-        for name, cond in self.boundaries.items():
+        for index, (name, cond) in enumerate(self.boundaries.items()):
             if name not in self.boundary_faces:
                 raise InputError(f"boundary {name!r} not found in mesh; "
                                  f"named boundaries: {listing}")
@@ -309,10 +309,12 @@ class DarcySolver:
                                  f"FixedPressure, NoFlux or PrescribedFlux, "
                                  f"got {cond!r}")
             faces = self.boundary_faces[name]
-            for f in faces[np.isin(faces, list(owner))] if owner else []:
-                raise InputError(f"boundaries {owner[int(f)]!r} and {name!r} "
-                                 f"share faces; give each face one condition")
-            owner.update(dict.fromkeys(faces.tolist(), name))
+            taken = owner[faces]
+            if np.any(taken >= 0):
+                other = list(self.boundaries)[int(taken[taken >= 0][0])]
+                raise InputError(f"boundaries {other!r} and {name!r} share "
+                                 f"faces; give each face one condition")
+            owner[faces] = index
             x, y = self.face_centers[faces].T
             if isinstance(cond, FixedPressure):
                 self._kind[faces] = _FIXED
