@@ -1,0 +1,952 @@
+"""PNG plots of a run directory (``pastex plot DIR``).
+
+One entry point, :func:`plot_run`, reads ``DIR/summary.json``, picks the
+scene's plots and returns the files it wrote:
+
+rheometer
+    ``stress.png``: shear-stress parts (contact, hydrodynamic, total) and the
+    particle-pressure parts against strain; ``reversal.png`` (reversal
+    protocol): |hydrodynamic| and |contact| shear stress after reversal over
+    their steady values, log-log (seed fig. 4.1 inset).
+extrusion
+    ``velocity.png`` (speed with streamlines, seed fig. 6.2), ``stress.png``
+    (mean normal stress P and axial stress -sigma_xx, seed fig. 6.9a),
+    ``volume_fraction.png``, ``profiles.png`` (centreline profiles, seed
+    fig. 6.11), ``timeseries.png`` and, for the ram drive, ``ram.png``.
+
+The maps draw the mesh cells themselves (one polygon per cell, grey where no
+particle was seen); streamlines come from the cell velocities interpolated
+linearly to a regular grid inside the die outline. The plots only draw what
+the run wrote: pressure drops, barrel and die velocities and steady averages
+come from ``summary.json``, never recomputed here.
+
+Quantities are in the simulation units: length d (small particle diameter),
+time tau (LAMMPS ``units lj``, fixed by d, eta_f, kn and the density the case
+chose), stress kn/d, force kn d.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pastex.errors import InputError
+
+__all__ = ["plot_run", "plot_rheometer", "plot_extrusion", "CellFields",
+           "read_cell_fields", "read_columns", "PlotSkipped"]
+
+#: footer of every figure
+UNITS_NOTE = ("simulation units: length d, time \u03c4, stress kn/d, force kn\u00b7d "
+              "(d, \u03b7_f, kn based)")
+
+_RHEOMETER_COLUMNS = ("phase", "strain", "phase_strain", "time", "contact_shear_stress",
+                      "hydrodynamic_shear_stress", "shear_stress", "contact_pressure",
+                      "hydrodynamic_pressure", "pressure")
+_CELL_TYPES = ("quad", "triangle")
+_DPI = 130
+
+
+class PlotSkipped(UserWarning):
+    """A plot was left out because an optional input is missing."""
+
+
+# ---------------------------------------------------------------------------
+# reading
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def read_summary(run_dir) -> dict:
+    """``summary.json`` of a run directory.
+
+    Raises
+    ------
+    InputError
+        If the directory or its summary.json is missing or not a JSON object.
+    """
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise InputError(f"run directory {str(run_dir)!r} does not exist")
+    path = run_dir / "summary.json"
+    if not path.is_file():
+        raise InputError(f"{path} not found: is {str(run_dir)!r} a pastex run directory?")
+    try:
+        summary = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path} is not valid JSON: {exc}") from None
+    if not isinstance(summary, dict):
+        raise InputError(f"{path} must hold a JSON object")
+    return summary
+
+
+def read_columns(path, required=()) -> dict[str, np.ndarray]:
+    """Columns of a CSV file: floats where every entry parses, else strings.
+
+    Parameters
+    ----------
+    path : path
+        CSV file with a header line.
+    required : sequence of str
+        Columns that must be present.
+
+    Returns
+    -------
+    dict
+        Column name -> 1D array (float, or str for e.g. ``phase``).
+
+    Raises
+    ------
+    InputError
+        If the file is missing, has no rows, or lacks a required column.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path} not found")
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        rows = list(reader)
+        names = reader.fieldnames or []
+    missing = [c for c in required if c not in names]
+    if missing:
+        raise InputError(f"{path} has no column {', '.join(map(repr, missing))} "
+                         f"(columns: {', '.join(names) or 'none'})")
+    if not rows:
+        raise InputError(f"{path} has no data rows")
+    out = {}
+    for name in names:
+        raw = [r[name] if r[name] is not None else "" for r in rows]
+        try:
+            out[name] = np.array([float(v) if v.strip() else math.nan for v in raw])
+        except ValueError:
+            out[name] = np.array(raw)
+    for name in required:
+        if name != "phase" and out[name].dtype.kind != "f":
+            raise InputError(f"{path}: column {name!r} is not numeric")
+    return out
+
+
+@dataclass(frozen=True)
+class CellFields:
+    """Cell data of a 2D fluid mesh, ready to draw.
+
+    Attributes
+    ----------
+    points : (n_points, 2) ndarray
+        Node coordinates x, y [d].
+    cells : list of (n, k) int ndarray
+        Vertex ids of each 2D cell block (quads, triangles), counter-clockwise.
+    data : dict
+        Name -> per-cell array (cells of all blocks in order; vectors (n, 3)).
+    time : float
+        Time of the frame [tau] if the file says, else NaN.
+    """
+
+    points: np.ndarray
+    cells: list
+    data: dict
+    time: float = math.nan
+
+    @property
+    def n_cells(self) -> int:
+        return sum(len(c) for c in self.cells)
+
+    def polygons(self):
+        """Vertex coordinates of every cell: an (n, k, 2) array, or a list if mixed."""
+        if len(self.cells) == 1:
+            return self.points[self.cells[0]]
+        return [poly for block in self.cells for poly in self.points[block]]
+
+    def triangles(self) -> np.ndarray:
+        """Triangles splitting every cell (quad -> 2, fan from vertex 0), (m, 3) ints."""
+        tris = [block[:, [0, i, i + 1]] for block in self.cells
+                for i in range(1, block.shape[1] - 1)]
+        return np.concatenate(tris)
+
+    def triangle_cell(self) -> np.ndarray:
+        """Index of the cell each row of :meth:`triangles` belongs to."""
+        out, start = [], 0
+        for block in self.cells:
+            ids = np.arange(start, start + len(block))
+            out.extend([ids] * (block.shape[1] - 2))
+            start += len(block)
+        return np.concatenate(out)
+
+    def centres(self) -> np.ndarray:
+        """Vertex-mean cell centres, (n, 2) [d]."""
+        return np.concatenate([self.points[b].mean(axis=1) for b in self.cells])
+
+    def outline(self) -> np.ndarray:
+        """Boundary segments of the domain, (m, 2, 2) [d]."""
+        edges = np.concatenate([np.stack([b, np.roll(b, -1, axis=1)], axis=2).reshape(-1, 2)
+                                for b in self.cells])
+        key = np.sort(edges, axis=1)
+        _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+        return self.points[edges[counts[inverse.ravel()] == 1]]
+
+    def bounds(self):
+        """(xmin, xmax, ymin, ymax) of the used nodes [d]."""
+        used = self.points[np.unique(np.concatenate([b.ravel() for b in self.cells]))]
+        return used[:, 0].min(), used[:, 0].max(), used[:, 1].min(), used[:, 1].max()
+
+    def scalar(self, name):
+        """A per-cell scalar, or None. ``speed`` falls back to |velocity|."""
+        if name in self.data:
+            return np.asarray(self.data[name], float).reshape(self.n_cells, -1)[:, 0]
+        if name == "speed" and "velocity" in self.data:
+            return np.linalg.norm(self.data["velocity"], axis=1)
+        return None
+
+
+def read_cell_fields(path) -> CellFields:
+    """Read a field file (VTU or anything meshio reads) into :class:`CellFields`.
+
+    Only the 2D blocks (quads, triangles) are kept; line blocks of boundary
+    edges are ignored.
+
+    Raises
+    ------
+    InputError
+        If the file is missing, unreadable, or has no 2D cells.
+    """
+    import meshio
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path} not found")
+    try:
+        mesh = meshio.read(path)
+    except Exception as exc:  # meshio raises many kinds on a damaged file
+        raise InputError(f"{path} could not be read by meshio: {exc}") from None
+    keep = [i for i, block in enumerate(mesh.cells) if block.type in _CELL_TYPES]
+    if not keep:
+        raise InputError(f"{path} has no quad or triangle cells")
+    data = {}
+    for name, blocks in mesh.cell_data.items():
+        arrays = [np.asarray(blocks[i], float) for i in keep]
+        data[name] = np.concatenate([a.reshape(len(a), -1) if a.ndim > 1 else a
+                                     for a in arrays])
+    time = math.nan
+    for key in ("time", "TimeValue"):
+        if key in mesh.field_data:
+            time = float(np.ravel(mesh.field_data[key])[0])
+    return CellFields(points=np.asarray(mesh.points, float)[:, :2],
+                      cells=[np.asarray(mesh.cells[i].data) for i in keep],
+                      data=data, time=time)
+
+
+# ---------------------------------------------------------------------------
+# entry point
+
+def plot_run(run_dir, out_dir=None, frame: int | None = None) -> list[Path]:
+    """Plot a run directory written by ``pastex run``.
+
+    Parameters
+    ----------
+    run_dir : path
+        The run directory (holds ``summary.json``).
+    out_dir : path, optional
+        Where the PNGs go; default ``run_dir/plots``. Created if needed.
+    frame : int, optional
+        Extrusion only: draw the maps of ``fields/fields_NNNN.vtu`` instead
+        of the time average ``fields/mean.vtu`` (file names get ``_NNNN``).
+
+    Returns
+    -------
+    list of Path
+        The files written.
+
+    Raises
+    ------
+    InputError
+        On a missing or malformed input file, column or key (named).
+
+    Warns
+    -----
+    PlotSkipped
+        For each plot left out because an optional file or column is missing.
+    """
+    run_dir = Path(run_dir)
+    summary = read_summary(run_dir)
+    scene = summary.get("scene")
+    out_dir = Path(out_dir) if out_dir is not None else run_dir / "plots"
+    if scene == "rheometer":
+        if frame is not None:
+            raise InputError("--frame applies to extrusion runs; this is a rheometer run")
+        return plot_rheometer(run_dir, out_dir, summary)
+    if scene == "extrusion":
+        return plot_extrusion(run_dir, out_dir, summary, frame=frame)
+    raise InputError(f"{run_dir / 'summary.json'}: key 'scene' is {scene!r}; "
+                     "pastex plot knows 'rheometer' and 'extrusion'")
+
+
+def _save(fig, path) -> Path:
+    fig.text(0.005, 0.005, UNITS_NOTE, fontsize=6.5, color="0.35", ha="left", va="bottom")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=_DPI)
+    _pyplot().close(fig)
+    return path
+
+
+def _skip(what: str, why: str) -> None:
+    warnings.warn(f"skipped {what}: {why}", PlotSkipped, stacklevel=3)
+
+
+# ---------------------------------------------------------------------------
+# rheometer
+
+def plot_rheometer(run_dir, out_dir, summary: dict | None = None) -> list[Path]:
+    """``stress.png`` and, for the reversal protocol, ``reversal.png``.
+
+    Parameters
+    ----------
+    run_dir, out_dir : path
+        Run directory and output directory.
+    summary : dict, optional
+        The run's summary (read if not given).
+
+    Returns
+    -------
+    list of Path
+    """
+    run_dir, out_dir = Path(run_dir), Path(out_dir)
+    summary = summary if summary is not None else read_summary(run_dir)
+    ts = read_columns(run_dir / "timeseries.csv", _RHEOMETER_COLUMNS)
+    written = [rheometer_stress_plot(ts, summary, out_dir / "stress.png")]
+    if summary.get("protocol") == "reversal":
+        written.append(reversal_plot(ts, summary, out_dir / "reversal.png"))
+    return written
+
+
+def _shear_axis(ts, summary):
+    """x values and label of the stress history.
+
+    Steady runs: the strain. Reversal runs: the seed's gdot t (forward rate
+    times time) with 0 at the reversal, since the strain itself folds back.
+    """
+    phase = ts["phase"]
+    if summary.get("protocol") != "reversal" or not np.any(phase == "reverse"):
+        return ts["strain"], "strain \u03b3 [-]", []
+    rate = summary.get("shear_rate")
+    if rate is None:
+        rate = float(np.nanmax(np.abs(ts.get("shear_rate", np.array([math.nan])))))
+    if not (rate and np.isfinite(rate)):
+        raise InputError(f"{Path('summary.json')}: key 'shear_rate' is needed for a reversal plot")
+    t = ts["time"]
+    # the reversal happens where the last pre-reverse sample ends
+    first_rev = int(np.flatnonzero(phase == "reverse")[0])
+    t_rev = t[first_rev - 1] if first_rev > 0 else t[0]
+    x = rate * (t - t_rev)
+    starts = []
+    for name in ("rest", "reverse"):
+        rows = np.flatnonzero(phase == name)
+        if rows.size:
+            starts.append((name, x[rows[0] - 1] if rows[0] > 0 else x[0]))
+    return x, "\u03b3\u0307t [-] (forward rate \u00d7 time, 0 at reversal)", starts
+
+
+def rheometer_stress_plot(ts: dict, summary: dict, path) -> Path:
+    """Shear stress and pressure parts against strain.
+
+    Parameters
+    ----------
+    ts : dict
+        Columns of the rheometer ``timeseries.csv``.
+    summary : dict
+        The run's summary (protocol, steady averages).
+    path : path
+        PNG to write.
+
+    Returns
+    -------
+    Path
+    """
+    plt = _pyplot()
+    x, xlabel, starts = _shear_axis(ts, summary)
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 6.4), sharex=True)
+    parts = (("contact", "C0", "contact"), ("hydrodynamic", "C1", "hydrodynamic"),
+             ("kinetic", "C2", "kinetic"))
+    for key, colour, label in parts:
+        if f"{key}_shear_stress" in ts and ts[f"{key}_shear_stress"].dtype.kind == "f":
+            ax1.plot(x, ts[f"{key}_shear_stress"], color=colour, lw=1, label=label)
+        if f"{key}_pressure" in ts and ts[f"{key}_pressure"].dtype.kind == "f":
+            ax2.plot(x, ts[f"{key}_pressure"], color=colour, lw=1, label=label)
+    ax1.plot(x, ts["shear_stress"], color="k", lw=1.5, label="total")
+    ax2.plot(x, ts["pressure"], color="k", lw=1.5, label="total")
+    steady_range = summary.get("averaged_strain")
+    if summary.get("protocol") == "steady" and steady_range and len(steady_range) == 2:
+        for ax in (ax1, ax2):
+            ax.axvspan(*steady_range, color="0.92", zorder=0, label="steady average")
+    for name, x0 in starts:
+        for ax in (ax1, ax2):
+            ax.axvline(x0, color="0.5", ls=":", lw=1)
+        ax1.annotate(name, (x0, 1.0), xycoords=("data", "axes fraction"), fontsize=8,
+                     ha="left", va="top", color="0.35", xytext=(3, -3),
+                     textcoords="offset points")
+    for ax in (ax1, ax2):
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.legend(fontsize=8, loc="best")
+    ax1.set_ylabel("shear stress \u03c3_xy [kn/d]")
+    ax2.set_ylabel("particle pressure P [kn/d]")
+    ax2.set_xlabel(xlabel)
+    title = f"rheometer, {summary.get('protocol', '?')}"
+    if "volume_fraction" in summary:
+        title += f", \u03c6 = {summary['volume_fraction']:.3g}"
+    if "relative_viscosity" in summary and summary["relative_viscosity"] is not None:
+        title += f", \u03b7_r = {summary['relative_viscosity']:.3g}"
+    ax1.set_title(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
+    return _save(fig, path)
+
+
+def reversal_plot(ts: dict, summary: dict, path) -> Path:
+    """|hydrodynamic| and |contact| shear stress after reversal, log-log.
+
+    Each part is divided by its steady (forward) value from ``summary.json``
+    (``hydrodynamic_shear_stress``, ``contact_shear_stress``), as the scene's
+    ``reversal_hydrodynamic_peak_ratio`` is; dotted lines mark the strains
+    1e-4 and 1e-3 the seed discusses (section 4.3.2).
+
+    Parameters
+    ----------
+    ts : dict
+        Columns of the rheometer ``timeseries.csv``.
+    summary : dict
+        The run's summary.
+    path : path
+        PNG to write.
+
+    Returns
+    -------
+    Path
+    """
+    plt = _pyplot()
+    rev = ts["phase"] == "reverse"
+    if not np.any(rev):
+        raise InputError("timeseries.csv has no 'reverse' rows for the reversal plot")
+    g = ts["phase_strain"][rev]
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    for key, colour, label in (("hydrodynamic", "C1", "hydrodynamic |\u03c3_h|"),
+                               ("contact", "C0", "contact |\u03c3_c|")):
+        steady = summary.get(f"{key}_shear_stress")
+        if steady is None or not np.isfinite(steady) or steady == 0:
+            raise InputError(f"summary.json: key '{key}_shear_stress' (the steady value) "
+                             "is needed for the reversal plot")
+        ratio = np.abs(ts[f"{key}_shear_stress"][rev]) / abs(steady)
+        ok = (g > 0) & (ratio > 0)
+        ax.loglog(g[ok], ratio[ok], "o-", ms=3.5, lw=1, color=colour,
+                  label=f"{label} / steady ({steady:.3g} kn/d)")
+    ax.axhline(1.0, color="0.4", lw=0.8, ls="--")
+    for strain in (1e-4, 1e-3):
+        ax.axvline(strain, color="0.5", ls=":", lw=1)
+        ax.annotate(f"\u03b3 = {strain:.0e}", (strain, 0.98), xycoords=("data", "axes fraction"),
+                    rotation=90, fontsize=8, ha="right", va="top", color="0.35")
+    peak = summary.get("reversal_hydrodynamic_peak_strain")
+    ratio_peak = summary.get("reversal_hydrodynamic_peak_ratio")
+    if peak and ratio_peak and peak > 0 and ratio_peak > 0:
+        ax.plot([peak], [ratio_peak], "*", ms=12, color="C3", zorder=5,
+                label=f"hydrodynamic peak {ratio_peak:.3g} at \u03b3 = {peak:.2g}")
+    ax.set_xlabel("strain after reversal \u03b3 [-]")
+    ax.set_ylabel("|\u03c3_part| / steady value [-]")
+    ax.set_title("shear reversal: stress parts over their steady values (seed fig. 4.1)",
+                 fontsize=9)
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
+    return _save(fig, path)
+
+
+# ---------------------------------------------------------------------------
+# extrusion: maps
+
+def _figsize(bounds, rows, width=10.0):
+    xmin, xmax, ymin, ymax = bounds
+    aspect = (ymax - ymin) / max(xmax - xmin, 1e-12)
+    panel = min(max(width * 0.8 * aspect, 1.6), 5.0)
+    return (width, rows * (panel + 0.9) + 0.4)
+
+
+def _robust_limits(values, lo=1.0, hi=99.0):
+    """Colour limits from percentiles, so a few wild cells (the driven inlet box)
+    do not wash out the map."""
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return 0.0, 1.0
+    vmin, vmax = np.percentile(finite, [lo, hi])
+    if vmax <= vmin:
+        vmin, vmax = finite.min(), finite.max()
+    if vmax <= vmin:
+        vmin, vmax = vmin - 0.5 * abs(vmin) - 0.5, vmax + 0.5 * abs(vmax) + 0.5
+    return float(vmin), float(vmax)
+
+
+def cell_map(ax, fields: CellFields, values, cmap="viridis", limits=None, label=""):
+    """Draw one value per cell as filled polygons, grey where NaN, with the outline.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    fields : CellFields
+    values : (n_cells,) array
+        The values (NaN: no particles).
+    cmap : str
+        Colour map name.
+    limits : (float, float), optional
+        Colour limits; default: 1st and 99th percentiles.
+    label : str
+        Colour-bar label (with units).
+
+    Returns
+    -------
+    matplotlib.collections.PolyCollection
+    """
+    import matplotlib
+    from matplotlib.collections import LineCollection, PolyCollection
+
+    values = np.ma.masked_invalid(np.asarray(values, float))
+    vmin, vmax = limits if limits is not None else _robust_limits(values.filled(np.nan))
+    colours = matplotlib.colormaps[cmap].with_extremes(bad="0.82")
+    coll = PolyCollection(fields.polygons(), array=values, cmap=colours,
+                          edgecolors="face", linewidths=0.2)
+    coll.set_clim(vmin, vmax)
+    ax.add_collection(coll)
+    ax.add_collection(LineCollection(fields.outline(), colors="k", linewidths=1.2))
+    xmin, xmax, ymin, ymax = fields.bounds()
+    pad = 0.02 * (xmax - xmin)
+    ax.set_xlim(xmin - pad, xmax + pad)
+    ax.set_ylim(ymin - pad, ymax + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [d]")
+    ax.set_ylabel("y [d]")
+    finite = values.compressed()
+    extend = "neither"
+    if finite.size:
+        low, high = finite.min() < vmin, finite.max() > vmax
+        extend = {(True, True): "both", (True, False): "min",
+                  (False, True): "max"}.get((low, high), "neither")
+    ax.figure.colorbar(coll, ax=ax, label=label, extend=extend, fraction=0.04, pad=0.02)
+    return coll
+
+
+def velocity_on_grid(fields: CellFields, spacing: float | None = None):
+    """Cell velocities interpolated to a regular grid, masked outside the domain.
+
+    Cell values are first averaged to the nodes (cells without particles left
+    out), then interpolated linearly on the cells split into triangles, so the
+    grid sees the die outline exactly and nothing leaks across the
+    re-entrant corners.
+
+    Parameters
+    ----------
+    fields : CellFields
+        Must hold ``velocity``.
+    spacing : float, optional
+        Grid spacing [d]; default: the smallest cell edge, at least 1/400 of
+        the longest extent.
+
+    Returns
+    -------
+    x, y : 1D ndarray
+        Grid coordinates [d].
+    u, v : 2D masked ndarray, shape (len(y), len(x))
+        Velocity components [d/tau], masked outside the domain and where no
+        particles were seen.
+    """
+    from matplotlib.tri import LinearTriInterpolator, Triangulation
+
+    vel = np.asarray(fields.data["velocity"], float)
+    xmin, xmax, ymin, ymax = fields.bounds()
+    if spacing is None:
+        edges = np.concatenate([np.linalg.norm(fields.points[b] - fields.points[np.roll(b, -1, 1)],
+                                               axis=2).ravel() for b in fields.cells])
+        spacing = max(edges[edges > 0].min(), max(xmax - xmin, ymax - ymin) / 400.0)
+    x = np.linspace(xmin, xmax, max(2, int(round((xmax - xmin) / spacing)) + 1))
+    y = np.linspace(ymin, ymax, max(2, int(round((ymax - ymin) / spacing)) + 1))
+    n_points = len(fields.points)
+    node_sum = np.zeros((n_points, 2))
+    node_count = np.zeros(n_points)
+    start = 0
+    for block in fields.cells:  # one pass per cell block (quads, triangles)
+        v = vel[start:start + len(block), :2]
+        ok = np.all(np.isfinite(v), axis=1)
+        np.add.at(node_sum, block[ok].ravel(), np.repeat(v[ok], block.shape[1], axis=0))
+        np.add.at(node_count, block[ok].ravel(), 1.0)
+        start += len(block)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        node_vel = node_sum / node_count[:, None]
+    tri_cell = fields.triangle_cell()
+    empty_cell = ~np.all(np.isfinite(vel[:, :2]), axis=1)
+    tri = Triangulation(fields.points[:, 0], fields.points[:, 1], fields.triangles(),
+                        mask=empty_cell[tri_cell])
+    gx, gy = np.meshgrid(x, y)
+    comps = []
+    for k in range(2):
+        values = np.where(np.isfinite(node_vel[:, k]), node_vel[:, k], 0.0)
+        comps.append(LinearTriInterpolator(tri, values)(gx, gy))
+    mask = np.ma.getmaskarray(comps[0]) | np.ma.getmaskarray(comps[1])
+    u = np.ma.array(np.ma.filled(comps[0], 0.0), mask=mask)
+    v = np.ma.array(np.ma.filled(comps[1], 0.0), mask=mask)
+    return x, y, u, v
+
+
+def _frame_title(summary, fields, frame):
+    drive = summary.get("drive", "?")
+    when = "time average" if frame is None else f"frame {frame}"
+    if frame is not None and np.isfinite(fields.time):
+        when += f" (t = {fields.time:.4g} \u03c4)"
+    return f"extrusion ({drive} drive), {when}"
+
+
+def _fmt(summary, key, unit=""):
+    value = summary.get(key)
+    if value is None or not isinstance(value, (int, float)) or not math.isfinite(value):
+        return None
+    return f"{value:.3g}{(' ' + unit) if unit else ''}"
+
+
+def velocity_map(fields: CellFields, summary: dict, path, frame=None) -> Path:
+    """Speed |v| per cell with streamlines and the die outline (seed fig. 6.2b).
+
+    Parameters
+    ----------
+    fields : CellFields
+        Must hold ``velocity`` (``speed`` is used if present).
+    summary : dict
+        The run's summary (barrel and die velocities go in the title).
+    path : path
+        PNG to write.
+    frame : int, optional
+        Frame number for the title.
+
+    Returns
+    -------
+    Path
+    """
+    plt = _pyplot()
+    speed = fields.scalar("speed")
+    fig, ax = plt.subplots(figsize=_figsize(fields.bounds(), 1))
+    cell_map(ax, fields, speed, cmap="viridis",
+             limits=(0.0, _robust_limits(speed, 0.0, 99.5)[1]), label="speed |v| [d/\u03c4]")
+    x, y, u, v = velocity_on_grid(fields)
+    if np.any(~u.mask):
+        ax.streamplot(x, y, u, v, color="w", linewidth=0.7, density=(2.0, 1.0),
+                      arrowsize=0.7, broken_streamlines=True)
+    parts = [_frame_title(summary, fields, frame)]
+    for key, name in (("barrel_velocity", "V_barrel"), ("die_velocity", "V_die")):
+        text = _fmt(summary, key, "d/\u03c4")
+        if text:
+            parts.append(f"{name} = {text}")
+    ax.set_title(";  ".join(parts) + ";  grey: no particles", fontsize=9)
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    return _save(fig, path)
+
+
+def stress_maps(fields: CellFields, summary: dict, path, frame=None) -> Path:
+    """Mean normal stress P = -tr(sigma)/3 and axial stress -sigma_xx maps (seed fig. 6.9a).
+
+    Either panel is left out if its field is missing; colour limits are the
+    1st-99th percentiles (arrows on the colour bar mark values beyond).
+
+    Parameters
+    ----------
+    fields : CellFields
+        Holds ``pressure`` and/or ``axial_stress``.
+    summary : dict
+        The run's summary.
+    path : path
+        PNG to write.
+    frame : int, optional
+        Frame number for the title.
+
+    Returns
+    -------
+    Path
+    """
+    plt = _pyplot()
+    panels = [(name, title, label) for name, title, label in
+              (("pressure", "mean normal stress P = -tr(\u03c3)/3", "P [kn/d]"),
+               ("axial_stress", "axial stress -\u03c3_xx", "-\u03c3_xx [kn/d]"))
+              if fields.scalar(name) is not None]
+    fig, axes = plt.subplots(len(panels), 1, figsize=_figsize(fields.bounds(), len(panels)),
+                             squeeze=False)
+    for ax, (name, title, label) in zip(axes[:, 0], panels):
+        cell_map(ax, fields, fields.scalar(name), cmap="magma", label=label)
+        ax.set_title(title, fontsize=9, loc="left")
+    title = _frame_title(summary, fields, frame)
+    drop = _fmt(summary, "pressure_drop_total", "kn/d")
+    if drop:
+        title += f";  total pressure drop {drop}"
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    return _save(fig, path)
+
+
+def volume_fraction_map(fields: CellFields, summary: dict, path, frame=None) -> Path:
+    """Solid volume fraction per cell.
+
+    Parameters
+    ----------
+    fields : CellFields
+        Holds ``volume_fraction``.
+    summary : dict
+        The run's summary (mean and extrudate volume fractions in the title).
+    path : path
+        PNG to write.
+    frame : int, optional
+        Frame number for the title.
+
+    Returns
+    -------
+    Path
+    """
+    plt = _pyplot()
+    phi = fields.scalar("volume_fraction")
+    fig, ax = plt.subplots(figsize=_figsize(fields.bounds(), 1))
+    cell_map(ax, fields, phi, cmap="cividis", label="volume fraction \u03c6 [-]")
+    parts = [_frame_title(summary, fields, frame)]
+    for key, name in (("mean_volume_fraction", "mean \u03c6"),
+                      ("extrudate_volume_fraction", "extrudate \u03c6")):
+        text = _fmt(summary, key)
+        if text:
+            parts.append(f"{name} = {text}")
+    ax.set_title(";  ".join(parts) + ";  grey: no particles", fontsize=9)
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    return _save(fig, path)
+
+
+# ---------------------------------------------------------------------------
+# extrusion: profiles and time series
+
+def _mark_die(ax, summary, label=True):
+    """Die entry (dashed) and exit (dotted) lines, die land shaded."""
+    x_entry = summary.get("barrel_length")
+    if not isinstance(x_entry, (int, float)):
+        return
+    ax.axvline(x_entry, color="0.3", ls="--", lw=1)
+    die_length = summary.get("die_length")
+    if isinstance(die_length, (int, float)):
+        ax.axvspan(x_entry, x_entry + die_length, color="0.93", zorder=0)
+    if label:
+        ax.annotate("die entry", (x_entry, 0.97), xycoords=("data", "axes fraction"),
+                    rotation=90, ha="right", va="top", fontsize=8, color="0.3")
+
+
+def profile_plot(profiles: dict, summary: dict, path) -> Path:
+    """Centreline profiles against x (seed fig. 6.11): stresses, velocity, volume fraction.
+
+    Parameters
+    ----------
+    profiles : dict
+        Columns of ``profiles.csv`` (``x`` and any of ``pressure``,
+        ``axial_stress``, ``velocity_x``, ``volume_fraction``).
+    summary : dict
+        The run's summary (geometry, pressure drops).
+    path : path
+        PNG to write.
+
+    Returns
+    -------
+    Path
+    """
+    plt = _pyplot()
+    x = profiles["x"]
+    has = {k: k in profiles and profiles[k].dtype.kind == "f"
+           for k in ("pressure", "axial_stress", "velocity_x", "volume_fraction")}
+    rows = [r for r in ("stress", "velocity_x", "volume_fraction")
+            if (r == "stress" and (has["pressure"] or has["axial_stress"])) or has.get(r)]
+    heights = [2.0 if r == "stress" else 1.0 for r in rows]
+    fig, axes = plt.subplots(len(rows), 1, figsize=(8.0, 2.0 + 1.9 * sum(heights)), sharex=True,
+                             gridspec_kw={"height_ratios": heights}, squeeze=False)
+    axes = axes[:, 0]
+    for ax, row in zip(axes, rows):
+        _mark_die(ax, summary, label=ax is axes[0])
+        if row == "stress":
+            if has["pressure"]:
+                ax.plot(x, profiles["pressure"], "-o", ms=2.5, lw=1.2, color="C3",
+                        label="mean normal stress P")
+            if has["axial_stress"]:
+                ax.plot(x, profiles["axial_stress"], "-s", ms=2.5, lw=1.2, color="C0",
+                        label="axial stress -\u03c3_xx")
+            ax.set_ylabel("stress [kn/d]")
+            ax.axhline(0.0, color="0.6", lw=0.6)
+            drops = [(name, _fmt(summary, f"pressure_drop_{key}"))
+                     for key, name in (("total", "total"), ("barrel", "barrel"),
+                                       ("entry", "entry"), ("die", "die land"))]
+            text = "\n".join(f"\u0394P {name} = {val}" for name, val in drops if val)
+            if text:
+                ax.text(0.99, 0.97, text + " [kn/d]", transform=ax.transAxes, ha="right",
+                        va="top", fontsize=8,
+                        bbox={"boxstyle": "round", "fc": "w", "ec": "0.7"})
+            ax.legend(fontsize=8, loc="lower left")
+        elif row == "velocity_x":
+            ax.plot(x, profiles["velocity_x"], "-", lw=1.2, color="C2")
+            ax.set_ylabel("v_x [d/\u03c4]")
+            for key, ls in (("barrel_velocity", ":"), ("die_velocity", "-.")):
+                val = summary.get(key)
+                if isinstance(val, (int, float)) and math.isfinite(val):
+                    ax.axhline(val, color="0.4", ls=ls, lw=0.9,
+                               label=key.replace("_", " ") + f" {val:.3g}")
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=8, loc="upper left")
+        else:
+            ax.plot(x, profiles["volume_fraction"], "-", lw=1.2, color="C4")
+            ax.set_ylabel("\u03c6 [-]")
+    axes[-1].set_xlabel("x [d] (flow direction)")
+    band = _fmt(summary, "die_width", "d")
+    axes[0].set_title("centreline profiles" + (f" (means over |y| < {band}/2)" if band else ""),
+                      fontsize=10)
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
+    return _save(fig, path)
+
+
+def timeseries_plot(ts: dict, summary: dict, path) -> Path:
+    """Particles, flow rate, drive (or ram) force and total pressure drop against time.
+
+    Panels whose column is missing are left out.
+
+    Parameters
+    ----------
+    ts : dict
+        Columns of the extrusion ``timeseries.csv`` (``time`` required).
+    summary : dict
+        The run's summary.
+    path : path
+        PNG to write.
+
+    Returns
+    -------
+    Path
+    """
+    plt = _pyplot()
+    ram = summary.get("drive") == "ram" and "ram_force" in ts
+    force_key = "ram_force" if ram else "drive_force"
+    candidates = (("particles", "particles [-]"), ("flow_rate", "flow rate [d\u00b3/\u03c4]"),
+                  (force_key, force_key.replace("_", " ") + " [kn\u00b7d]"),
+                  ("pressure_drop_total", "\u0394P total [kn/d]"))
+    panels = [(k, lab) for k, lab in candidates if k in ts and ts[k].dtype.kind == "f"]
+    if not panels:
+        raise InputError("timeseries.csv has none of the columns particles, flow_rate, "
+                         "drive_force, ram_force, pressure_drop_total")
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7.5, 1.2 + 1.7 * len(panels)),
+                             sharex=True, squeeze=False)
+    t = ts["time"]
+    for ax, (key, label) in zip(axes[:, 0], panels):
+        ax.plot(t, ts[key], lw=1.1)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time [\u03c4]")
+    steady = summary.get("steady")
+    title = f"extrusion ({summary.get('drive', '?')} drive) time series"
+    if isinstance(steady, bool):
+        title += ": steady state reached" if steady else ": steady state NOT reached"
+    axes[0, 0].set_title(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
+    return _save(fig, path)
+
+
+def ram_plot(ts: dict, summary: dict, path) -> Path:
+    """Ram pressure (ram force / ram area) against ram displacement.
+
+    Parameters
+    ----------
+    ts : dict
+        Columns of ``timeseries.csv`` with ``ram_displacement`` and ``ram_pressure``.
+    summary : dict
+        The run's summary.
+    path : path
+        PNG to write.
+
+    Returns
+    -------
+    Path
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    ax.plot(ts["ram_displacement"], ts["ram_pressure"], lw=1.2, color="C3")
+    ax.set_xlabel("ram displacement [d]")
+    ax.set_ylabel("ram pressure = ram force / ram area [kn/d]")
+    ax.grid(alpha=0.3)
+    title = "ram extrusion"
+    v = _fmt(summary, "barrel_velocity", "d/\u03c4")
+    if v:
+        title += f", barrel velocity {v}"
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
+    return _save(fig, path)
+
+
+def plot_extrusion(run_dir, out_dir, summary: dict | None = None,
+                   frame: int | None = None) -> list[Path]:
+    """Maps, centreline profiles and time series of an extrusion run.
+
+    Parameters
+    ----------
+    run_dir, out_dir : path
+        Run directory and output directory.
+    summary : dict, optional
+        The run's summary (read if not given).
+    frame : int, optional
+        Draw the maps of ``fields/fields_NNNN.vtu`` (names ``*_NNNN.png``)
+        instead of ``fields/mean.vtu``; profiles and time series are drawn
+        only for the mean.
+
+    Returns
+    -------
+    list of Path
+    """
+    run_dir, out_dir = Path(run_dir), Path(out_dir)
+    summary = summary if summary is not None else read_summary(run_dir)
+    if frame is None:
+        field_path, suffix = run_dir / "fields" / "mean.vtu", ""
+    else:
+        if frame < 0:
+            raise InputError(f"--frame must be >= 0, got {frame}")
+        field_path, suffix = run_dir / "fields" / f"fields_{frame:04d}.vtu", f"_{frame:04d}"
+        if not field_path.is_file():
+            have = sorted(p.name for p in (run_dir / "fields").glob("fields_*.vtu"))
+            listing = f"{have[0]} ... {have[-1]}" if have else "none"
+            raise InputError(f"{field_path} not found (frames present: {listing})")
+    fields = read_cell_fields(field_path)
+    written = []
+    if "velocity" in fields.data:
+        written.append(velocity_map(fields, summary, out_dir / f"velocity{suffix}.png", frame))
+    else:
+        _skip("velocity map", f"{field_path.name} has no cell field 'velocity'")
+    if fields.scalar("pressure") is not None or fields.scalar("axial_stress") is not None:
+        written.append(stress_maps(fields, summary, out_dir / f"stress{suffix}.png", frame))
+    else:
+        _skip("stress maps", f"{field_path.name} has no cell field 'pressure' or 'axial_stress'")
+    if fields.scalar("volume_fraction") is not None:
+        written.append(volume_fraction_map(fields, summary,
+                                           out_dir / f"volume_fraction{suffix}.png", frame))
+    else:
+        _skip("volume-fraction map", f"{field_path.name} has no cell field 'volume_fraction'")
+    if not written:
+        raise InputError(f"{field_path} has none of the cell fields velocity, pressure, "
+                         "axial_stress, volume_fraction")
+    if frame is not None:
+        return written
+    if (run_dir / "profiles.csv").is_file():
+        written.append(profile_plot(read_columns(run_dir / "profiles.csv", ("x",)), summary,
+                                    out_dir / "profiles.png"))
+    else:
+        _skip("profiles.png", f"no {run_dir / 'profiles.csv'}")
+    if (run_dir / "timeseries.csv").is_file():
+        ts = read_columns(run_dir / "timeseries.csv", ("time",))
+        written.append(timeseries_plot(ts, summary, out_dir / "timeseries.png"))
+        if all(k in ts and ts[k].dtype.kind == "f" for k in ("ram_displacement", "ram_pressure")):
+            written.append(ram_plot(ts, summary, out_dir / "ram.png"))
+    else:
+        _skip("timeseries.png", f"no {run_dir / 'timeseries.csv'}")
+    return written
