@@ -10,7 +10,8 @@ run three times from the same state with the same number of steps:
 (c) contacts + LAMMPS ``lubricate/poly`` with log terms (flaglog = 1).
 
 Each run is warmed up first; the speed is particle-steps per second of the
-timed part. The last line printed is one JSON object with the keys
+timed part, measured in process CPU time (best of a few segments), so that
+other processes on a shared machine do not distort the ratios. The last line printed is one JSON object with the keys
 ``contacts_only``, ``pastex_lubrication``, ``lammps_lubricate_poly``
 [particle-steps/s], ``ratio_vs_lubricate_poly`` = (b)/(c) and
 ``ratio_vs_contacts_only`` = (b)/(a).
@@ -164,23 +165,25 @@ def run_case(kind: str, box: float, types, state, warmup: int, steps: int, repea
     """Particle-steps per second of one pair setup on the given state.
 
     After ``warmup`` untimed steps, ``repeats`` consecutive segments of
-    ``steps`` steps are timed; the fastest counts (the machine is shared, and
-    the slow segments are the ones another process interrupted).
+    ``steps`` steps are timed with the process CPU time (the machine is
+    shared: wall time also counts the time other processes hold the core);
+    the fastest segment counts. Wall times are printed alongside.
     """
     lmp = _setup(kind, box, types, state)
     n = len(types)
     lmp.command(f"run {warmup}")
-    times = []
+    cpu, wall = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start_cpu, start_wall = time.process_time(), time.perf_counter()
         lmp.command(f"run {steps} pre no post no")
-        times.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+        wall.append(time.perf_counter() - start_wall)
     newton = "off" if kind == "lammps_poly" else "on"
     lmp.close()
-    rate = n * steps / min(times)
+    rate = n * steps / min(cpu)
     print(f"{kind:>12s}: {rate:.3e} particle-steps/s (best of {repeats} x {steps} steps of "
-          f"{n} particles: {', '.join(f'{t:.2f}' for t in times)} s; newton pair {newton})",
-          flush=True)
+          f"{n} particles; CPU {', '.join(f'{t:.2f}' for t in cpu)} s, wall "
+          f"{', '.join(f'{t:.2f}' for t in wall)} s; newton pair {newton})", flush=True)
     return rate
 
 

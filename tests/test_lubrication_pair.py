@@ -41,7 +41,8 @@ T_HAT = _tangent(N_HAT)
 B_HAT = np.cross(N_HAT, T_HAT)
 
 
-def run_pair(a, x, v, w, kind="full", swap=False, steps=0, extra=(), newton="on"):
+def run_pair(a, x, v, w, kind="full", swap=False, steps=0, extra=(), newton="on",
+             one_type=False):
     """Forces and torques of two spheres from LAMMPS.
 
     Parameters
@@ -58,6 +59,9 @@ def run_pair(a, x, v, w, kind="full", swap=False, steps=0, extra=(), newton="on"
         tangential contact history grows by v_t dt once).
     extra : sequence of str
         Commands issued before the run (computes).
+    one_type : bool
+        Put both spheres in type 1 even if their radii differ, so that the
+        plugin computes the coefficients per pair instead of from its table.
 
     Returns
     -------
@@ -67,7 +71,10 @@ def run_pair(a, x, v, w, kind="full", swap=False, steps=0, extra=(), newton="on"
     """
     lmp = new_lammps()
     order = [1, 0] if swap else [0, 1]
-    types = {1: 2.0 * a[0], 2: 2.0 * a[1]} if a[0] != a[1] else {1: 2.0 * a[0]}
+    if one_type:
+        types = {1: 2.0 * max(a)}
+    else:
+        types = {1: 2.0 * a[0], 2: 2.0 * a[1]} if a[0] != a[1] else {1: 2.0 * a[0]}
     cmds = [
         "units lj", "atom_style sphere", "atom_modify map array",
         f"newton {newton}", "comm_modify vel yes",
@@ -173,6 +180,20 @@ def test_lubrication_matches_reference(kind, beta, gap, motion):
     check(out, f_ref, t_ref, a)
     # Newton's third law to round-off
     assert np.max(np.abs(out["f"][0] + out["f"][1])) <= 1e-14 * np.max(np.abs(out["f"]))
+
+
+@pytest.mark.parametrize("kind", ["full", "simple"])
+@pytest.mark.parametrize("gap", [0.0005, 0.02, 0.049, 0.0501])
+def test_radii_within_one_type(kind, gap):
+    """Radii that differ from the type's largest use the per-pair path."""
+    a, x, v, w = configuration(1.5, gap, "combined")
+    out = run_pair(a, x, v, w, kind, one_type=True)
+    out["lmp"].close()
+    f_ref, t_ref = reference(a, x, v, w, kind)
+    if gap > H_MAX:
+        assert np.all(out["f"] == 0.0) and np.all(f_ref == 0.0)
+    else:
+        check(out, f_ref, t_ref, a)
 
 
 @pytest.mark.parametrize("beta", [1.0, 1.5])

@@ -44,6 +44,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <mpi.h>
 
 using namespace LAMMPS_NS;
@@ -63,12 +64,15 @@ PairLubricatePastex::PairLubricatePastex(LAMMPS *lmp) : Pair(lmp)
   cut_user = nullptr;
   maxrad = nullptr;
   table = nullptr;
+  active = nullptr;
+  maxactive = 0;
 }
 
 /* ---------------------------------------------------------------------- */
 
 PairLubricatePastex::~PairLubricatePastex()
 {
+  memory->destroy(active);
   if (allocated) {
     memory->destroy(setflag);
     memory->destroy(cutsq);
@@ -187,9 +191,11 @@ void PairLubricatePastex::type_radii()
   for (int i = 1; i <= ntypes; i++)
     for (int j = 1; j <= ntypes; j++) {
       if (maxrad[i] > 0.0 && maxrad[j] > 0.0) {
-        pair_coeffs(maxrad[i], maxrad[j], model, table[i][j]);
+        pair_coeffs(maxrad[i], maxrad[j], model, hmax, table[i][j]);
       } else {
-        table[i][j].ri = table[i][j].rj = -1.0;    // never matches: computed per pair
+        // never matches: computed per pair; no early reject
+        table[i][j].ri = table[i][j].rj = -1.0;
+        table[i][j].rout2 = std::numeric_limits<double>::max();
       }
     }
 }
@@ -220,7 +226,7 @@ double PairLubricatePastex::init_one(int i, int j)
      a_i (16-45b+58b^2-45b^3+16b^4)/(1+b)^3 = (16 s^4 - 109 s^2 p + 180 p^2)/s^3
 ------------------------------------------------------------------------- */
 
-void PairLubricatePastex::pair_coeffs(double ri, double rj, int model, Coeffs &c)
+void PairLubricatePastex::pair_coeffs(double ri, double rj, int model, double hmax, Coeffs &c)
 {
   c.ri = ri;
   c.rj = rj;
@@ -230,6 +236,7 @@ void PairLubricatePastex::pair_coeffs(double ri, double rj, int model, Coeffs &c
   const double is3 = 1.0 / (s2 * s);
   c.radsum = s;
   c.dij = 2.0 * p / s;
+  c.rout2 = (s + hmax * c.dij) * (s + hmax * c.dij);
   c.inv_radsum2 = 2.0 / s;
   if (model == FULL) {
     // seed eq. 3.9a, Jeffrey & Onishi (1984) X^A_11 near-field form
@@ -297,26 +304,47 @@ void PairLubricatePastex::compute(int eflag, int vflag)
     const int *const jlist = firstneigh[i];
     const int jnum = numneigh[i];
     const Coeffs *const tablei = table[itype];
+    const double vi0 = v[3 * i], vi1 = v[3 * i + 1], vi2 = v[3 * i + 2];
+    const double wi0 = omega[3 * i], wi1 = omega[3 * i + 1], wi2 = omega[3 * i + 2];
+    // force and torque on i accumulate in registers, written once per i
+    double fi0 = 0.0, fi1 = 0.0, fi2 = 0.0, ti0 = 0.0, ti1 = 0.0, ti2 = 0.0;
 
+    // pass 1, branch free: the neighbours inside the outer cutoff (a_i + a_j
+    // + h_max d_ij)^2 of the table's radii, the largest of the two types; a
+    // data-dependent branch here would be mispredicted about every third time
+    if (jnum > maxactive) {
+      maxactive = jnum;
+      memory->destroy(active);
+      memory->create(active, maxactive, "pair:active");
+    }
+    int nactive = 0;
     for (int jj = 0; jj < jnum; jj++) {
       const int j = jlist[jj] & NEIGHMASK;
       const double delx = xi0 - x[3 * j];
       const double dely = xi1 - x[3 * j + 1];
       const double delz = xi2 - x[3 * j + 2];
       const double rsq = delx * delx + dely * dely + delz * delz;
-      const int jtype = type[j];
+      active[nactive] = j;
+      nactive += (rsq < tablei[type[j]].rout2) ? 1 : 0;
+    }
+
+    // pass 2: the lubricated pairs
+    for (int k = 0; k < nactive; k++) {
+      const int j = active[k];
+      const double delx = xi0 - x[3 * j];
+      const double dely = xi1 - x[3 * j + 1];
+      const double delz = xi2 - x[3 * j + 2];
+      const double rsq = delx * delx + dely * dely + delz * delz;
+      const Coeffs *c = &tablei[type[j]];
       const double radj = radius[j];
 
       // tabulated coefficients when the radii are those of the table (the
-      // usual case), else computed for this pair
-      const Coeffs *c = &tablei[jtype];
+      // usual case), else computed for this pair with its own outer cutoff
       if (radi != c->ri || radj != c->rj) {
-        pair_coeffs(radi, radj, model, cpair);
+        pair_coeffs(radi, radj, model, hmax, cpair);
         c = &cpair;
+        if (rsq >= c->rout2) continue;
       }
-      // outer cutoff r < a_i + a_j + h_max d_ij, tested on r^2 before the sqrt
-      const double rout = c->radsum + hmax * c->dij;
-      if (rsq >= rout * rout) continue;
 
       const double r = sqrt(rsq);
       const double rinv = 1.0 / r;
@@ -332,14 +360,14 @@ void PairLubricatePastex::compute(int eflag, int vflag)
 
       // surface velocity difference at the point of closest approach:
       // v_i + w_i x (-a_i n) - v_j - w_j x (a_j n) = v_i - v_j - (a_i w_i + a_j w_j) x n
-      const double *const vi = v + 3 * i, *const vj = v + 3 * j;
-      const double *const wi = omega + 3 * i, *const wj = omega + 3 * j;
-      const double wsx = radi * wi[0] + radj * wj[0];
-      const double wsy = radi * wi[1] + radj * wj[1];
-      const double wsz = radi * wi[2] + radj * wj[2];
-      const double dvx = vi[0] - vj[0] - (wsy * nz - wsz * ny);
-      const double dvy = vi[1] - vj[1] - (wsz * nx - wsx * nz);
-      const double dvz = vi[2] - vj[2] - (wsx * ny - wsy * nx);
+      const double *const vj = v + 3 * j;
+      const double *const wj = omega + 3 * j;
+      const double wsx = radi * wi0 + radj * wj[0];
+      const double wsy = radi * wi1 + radj * wj[1];
+      const double wsz = radi * wi2 + radj * wj[2];
+      const double dvx = vi0 - vj[0] - (wsy * nz - wsz * ny);
+      const double dvy = vi1 - vj[1] - (wsz * nx - wsx * nz);
+      const double dvz = vi2 - vj[2] - (wsx * ny - wsy * nx);
       const double dvn = dvx * nx + dvy * ny + dvz * nz;
 
       // F_i = -6 pi eta [A_sq dv_n n + A_sh (dv - dv_n n)]  (seed eq. 3.8a)
@@ -354,28 +382,26 @@ void PairLubricatePastex::compute(int eflag, int vflag)
       const double ty = nz * fx - nx * fz;
       const double tz = nx * fy - ny * fx;
 
-      double *const fi = f + 3 * i;
-      double *const ti = torque + 3 * i;
-      fi[0] += fx;
-      fi[1] += fy;
-      fi[2] += fz;
-      ti[0] -= radi * tx;
-      ti[1] -= radi * ty;
-      ti[2] -= radi * tz;
+      fi0 += fx;
+      fi1 += fy;
+      fi2 += fz;
+      ti0 -= radi * tx;
+      ti1 -= radi * ty;
+      ti2 -= radi * tz;
 
       double pwx = 0.0, pwy = 0.0, pwz = 0.0, pi_c = 0.0, pj_c = 0.0;
       if (pump) {
         // pump: resists relative rotation about axes normal to n (seed eq. 3.8b)
-        const double dwx = wi[0] - wj[0], dwy = wi[1] - wj[1], dwz = wi[2] - wj[2];
+        const double dwx = wi0 - wj[0], dwy = wi1 - wj[1], dwz = wi2 - wj[2];
         const double dwn = dwx * nx + dwy * ny + dwz * nz;
         pwx = dwx - dwn * nx;
         pwy = dwy - dwn * ny;
         pwz = dwz - dwn * nz;
         pi_c = eight_pi_eta * (c->pui1 + c->pui2 * xi) * lnxi;
         pj_c = eight_pi_eta * (c->puj1 + c->puj2 * xi) * lnxi;
-        ti[0] -= pi_c * pwx;
-        ti[1] -= pi_c * pwy;
-        ti[2] -= pi_c * pwz;
+        ti0 -= pi_c * pwx;
+        ti1 -= pi_c * pwy;
+        ti2 -= pi_c * pwz;
       }
 
       if (newton_pair || j < nlocal) {
@@ -391,6 +417,12 @@ void PairLubricatePastex::compute(int eflag, int vflag)
 
       if (evflag) ev_tally_xyz(i, j, nlocal, newton_pair, 0.0, 0.0, fx, fy, fz, delx, dely, delz);
     }
+    f[3 * i] += fi0;
+    f[3 * i + 1] += fi1;
+    f[3 * i + 2] += fi2;
+    torque[3 * i] += ti0;
+    torque[3 * i + 1] += ti1;
+    torque[3 * i + 2] += ti2;
   }
 
   if (vflag_fdotr) virial_fdotr_compute();

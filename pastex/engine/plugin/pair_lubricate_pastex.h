@@ -43,8 +43,9 @@ class PairLubricatePastex : public Pair {
     double dij;     // reduced diameter d_ij = 2 a_i a_j / (a_i + a_j) [length]
     double inv_radsum2;  // 2 / (a_i + a_j): xi = h_eff * inv_radsum2 [1/length]
     double ri, rj;  // the radii these coefficients are for [length]
+    double rout2;   // (a_i + a_j + h_max d_ij)^2, outer cutoff squared [length^2]
   };
-  static void pair_coeffs(double radi, double radj, int model, Coeffs &c);
+  static void pair_coeffs(double radi, double radj, int model, double hmax, Coeffs &c);
 
  protected:
   enum { FULL = 0, SIMPLE = 1 };
@@ -57,6 +58,8 @@ class PairLubricatePastex : public Pair {
   double **cut_user;    // optional user cutoff per type pair [length], 0 = none
   double *maxrad;       // largest radius of each type at init [length]
   Coeffs **table;       // per type pair coefficients for the largest radii
+  int *active;          // neighbours of one atom inside the outer cutoff
+  int maxactive;        // allocated length of active
 
   void allocate();
   void type_radii();
