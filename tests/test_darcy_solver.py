@@ -90,17 +90,18 @@ def test_fixed_bed_drag_equals_pressure_drop_times_area():
     assert drag[0] == pytest.approx(2.5 * 2.0, rel=1e-12)
     # In general (walls included) it is minus the boundary integral of p n.
     ext = solver._exterior
-    wall_force = (solver.face_pressure()[ext, None] * solver.face_areas[ext, None]
+    wall_force = (solver.face_pressure()[ext, None]
+                  * solver.face_areas[ext, None]
                   * solver.face_normals[ext]).sum(axis=0)
     np.testing.assert_allclose(drag, -wall_force, rtol=1e-12, atol=1e-12)
 
 
 def test_gradient_of_linear_field_at_points():
     mesh = rectangle_mesh(4.0, 2.0, 8, 4, origin=(-1.0, 0.0))
+    linear = FixedPressure(lambda x, y: 2 * x + 3 * y)
     solver = DarcySolver(mesh, 1.0, ConstantPermeability(1.0),
-                         boundaries={"left": FixedPressure(lambda x, y: 2 * x + 3 * y),
-                                     "right": FixedPressure(lambda x, y: 2 * x + 3 * y),
-                                     "walls": FixedPressure(lambda x, y: 2 * x + 3 * y)})
+                         boundaries={"left": linear, "right": linear,
+                                     "walls": linear})
     solver.solve(0.5, 0.0)
     x, y = solver.cell_centers.T
     np.testing.assert_allclose(solver.pressure, 2 * x + 3 * y, atol=1e-10)
@@ -279,8 +280,8 @@ def test_nan_source():
     solver = die_solver()
     phi, source = smooth_fields(solver)
     source[11] = np.nan
-    with pytest.raises(InputError, match=r"source has 1 non-finite value\(s\), "
-                       r"first at cell 11"):
+    with pytest.raises(InputError, match=r"source has 1 non-finite "
+                       r"value\(s\), first at cell 11"):
         solver.solve(phi, source)
 
 

@@ -57,7 +57,8 @@ def test_consolidation_example_writes_png_and_meets_tolerance(tmp_path):
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "examples" / "consolidation.py"
+    root = Path(__file__).resolve().parents[1]
+    path = root / "examples" / "consolidation.py"
     spec = importlib.util.spec_from_file_location("consolidation_example",
                                                   path)
     example = importlib.util.module_from_spec(spec)

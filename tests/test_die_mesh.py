@@ -17,8 +17,8 @@ def edge_lengths(mesh, name):
 def quad_areas(mesh):
     p, q = mesh.points, mesh.cells[0].data
     x, y = p[q, 0], p[q, 1]
-    return 0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y,
-                        axis=1)
+    return 0.5 * np.sum(x * np.roll(y, -1, axis=1)
+                        - np.roll(x, -1, axis=1) * y, axis=1)
 
 
 @pytest.mark.parametrize("grading", [None, 3.0])

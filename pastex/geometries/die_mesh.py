@@ -186,7 +186,8 @@ def square_entry_die_mesh(barrel_width, barrel_length, die_width, die_length,
                         ("die_width", die_width), ("die_length", die_length),
                         ("cell_size", cell_size)]:
         if not (np.isfinite(value) and value > 0):
-            raise InputError(f"{name} must be a positive length, got {value!r}")
+            raise InputError(f"{name} must be a positive length, got "
+                             f"{value!r}")
     if die_width > barrel_width:
         raise InputError(f"die_width ({die_width}) must not exceed "
                          f"barrel_width ({barrel_width})")

@@ -284,10 +284,10 @@ class DarcySolver:
         self._loc = None
         self._precond = None
         self.active = None
+        self._solution = None
         self.set_active(np.ones(n, dtype=bool))
         self.stats = {"solves": 0, "iterations": 0, "rebuilds": 0}
         self.n_clamped = 0
-        self._solution = None
 
     # ------------------------------------------------------------------ setup
     def _setup_boundaries(self, boundaries):
@@ -377,14 +377,19 @@ class DarcySolver:
         elif isinstance(ram, PrescribedFlux) and len(x):
             self._ram_kind = _FLUX
             self._ram_g = ram.values(x, y, self.face_areas[self._ram_faces])
-        self._both_active = np.zeros(len(self.face_areas), dtype=bool)
-        self._both_active[fi] = a1 & a2
-        # Position of the both-active faces among the interior ones.
+        # Faces with both cells active, and their position among the
+        # interior faces (the CSR pattern's order).
         self._both_pos = np.flatnonzero(a1 & a2)
+        self._both_faces = fi[self._both_pos]
         ext = self._exterior
         self._ext_active = ext[mask[self._c1[ext]]]
-        # Changing the domain changes the matrix structure: new preconditioner.
+        kinds = self._kind[self._ext_active]
+        self._fixed_faces = self._ext_active[kinds == _FIXED]
+        self._flux_faces = self._ext_active[kinds == _FLUX]
+        # Changing the domain changes the matrix structure: new
+        # preconditioner; outputs of the last solve refer to the old domain.
         self._precond = None
+        self._solution = None
         self.pressure = np.where(mask, self.pressure, 0.0)
 
     def set_ram_position(self, x_ram, ram=None):
@@ -511,60 +516,22 @@ class DarcySolver:
             s_dt = np.zeros(self.n_cells)
 
         act = self.active
-        mu = self.viscosity
-        vol = self.cell_volumes
-        c1, c2 = self._c1, self._c2
-        # Transmissibility of faces with both cells active: harmonic average
-        # of k weighted by the normal distances (series resistance).
-        fi = np.flatnonzero(self._both_active)
-        # Overflow (absurd k/mu) is caught below as non-finite entries.
-        np_err = np.seterr(over="ignore", divide="ignore", invalid="ignore")
-        try:
-            t_int = self.face_areas[fi] / (
-                mu * (self._d1[fi] / k[c1[fi]] + self._d2[fi] / k[c2[fi]]))
-            # Fixed-pressure exterior faces of active cells.
-            ext = self._ext_active
-            fix = ext[self._kind[ext] == _FIXED]
-            t_fix = self.face_areas[fix] * k[c1[fix]] / (mu * self._d1[fix])
-            flx = ext[self._kind[ext] == _FLUX]
-            rf = self._ram_faces
-            if self._ram_kind == _FIXED:
-                t_ram = self.face_areas[rf] * k[self._ram_cell] / (mu * self._ram_d)
-            else:
-                t_ram = np.zeros(len(rf))
-            if not (len(fix) or (self._ram_kind == _FIXED and len(rf))
-                    or transient or np.any(sp_[act] < 0)):
-                named = [n for n, c in self.boundaries.items()
-                         if isinstance(c, FixedPressure)]
-                raise InputError(
-                    "no active FixedPressure boundary (" +
-                    (", ".join(named) if named else "none given") +
-                    "), no storage and no source_slope: the pressure is defined "
-                    "only up to a constant; fix the pressure on the die exit")
-
-            n = self.n_cells
-            diag = (np.bincount(c1[fi], t_int, n) + np.bincount(c2[fi], t_int, n)
-                    + np.bincount(c1[fix], t_fix, n)
-                    + np.bincount(self._ram_cell, t_ram, n)
-                    + vol * (s_dt - sp_))
-            rhs = (vol * (s + s_dt * self.pressure)
-                   + np.bincount(c1[fix], t_fix * self._p_b[fix], n)
-                   + np.bincount(c1[flx], self.face_areas[flx] * self._g_b[flx], n)
-                   + np.bincount(self._ram_cell, t_ram * self._ram_p, n))
-            if self._ram_kind == _FLUX:
-                rhs += np.bincount(self._ram_cell,
-                                   self.face_areas[rf] * self._ram_g, n)
-            diag = np.where(act, diag, 1.0)
-            rhs = np.where(act, rhs, 0.0)
-            off = np.zeros(len(self._interior))
-            pos = np.searchsorted(self._interior, fi)
-            off[pos] = -t_int
-            data = np.concatenate([off, off, diag])[self._perm]
-            matrix = sp.csr_matrix((data, self._indices, self._indptr),
-                                   shape=(n, n))
-
-        finally:
-            np.seterr(**np_err)
+        fix, flx = self._fixed_faces, self._flux_faces
+        drained_ram = self._ram_kind == _FIXED and len(self._ram_faces) > 0
+        if not (len(fix) or drained_ram or transient
+                or np.any(sp_[act] < 0)):
+            named = [n for n, c in self.boundaries.items()
+                     if isinstance(c, FixedPressure)]
+            raise InputError(
+                "no active FixedPressure boundary ("
+                + (", ".join(named) if named else "none given")
+                + "), no storage and no source_slope: the pressure is "
+                "defined only up to a constant; fix the pressure on the die "
+                "exit")
+        # Overflow (absurd k/mu) shows up as non-finite entries, caught below.
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            matrix, rhs, parts = self._assemble(k, s, sp_, s_dt)
+        data = matrix.data
         if not (np.all(np.isfinite(data)) and np.all(np.isfinite(rhs))):
             raise RunFailed("Darcy matrix or right-hand side is non-finite "
                             "(overflow: k/mu too large for the cell sizes); "
@@ -583,15 +550,61 @@ class DarcySolver:
                             "check k_range, viscosity and dt")
         self._p_old = self.pressure
         self.pressure = np.where(act, p, 0.0)
-        self._solution = dict(k=k, phi=self._cell_field(volume_fraction, "v"),
+        self._solution = dict(k=k, phi=self._cell_field(volume_fraction,
+                                                        "volume_fraction"),
                               source=s, source_slope=sp_, s_dt=s_dt,
-                              fi=fi, t_int=t_int, fix=fix, t_fix=t_fix,
-                              flx=flx, t_ram=t_ram)
+                              fix=fix, flx=flx, **parts)
         if transient:
             self.time += dt
         self.stats["solves"] += 1
         self._grad = None
         return self.pressure
+
+    def _assemble(self, k, source, source_slope, storage_dt):
+        """Matrix and right-hand side of one solve (vectorised).
+
+        Two-point transmissibilities: interior faces with both cells active
+        get the series resistance of the two half cells (harmonic face
+        average of k); fixed-pressure faces the half cell's. Rows of
+        inactive cells are the identity with a zero right-hand side.
+
+        Returns
+        -------
+        (scipy.sparse.csr_matrix, numpy.ndarray, dict)
+            The matrix, the right-hand side, and the transmissibilities
+            ``fi``, ``t_int``, ``t_fix``, ``t_ram`` for the flux outputs.
+        """
+        n, mu, vol = self.n_cells, self.viscosity, self.cell_volumes
+        c1, c2 = self._c1, self._c2
+        areas = self.face_areas
+        fi = self._both_faces
+        t_int = areas[fi] / (mu * (self._d1[fi] / k[c1[fi]]
+                                   + self._d2[fi] / k[c2[fi]]))
+        fix, flx = self._fixed_faces, self._flux_faces
+        t_fix = areas[fix] * k[c1[fix]] / (mu * self._d1[fix])
+        rf, rc = self._ram_faces, self._ram_cell
+        if self._ram_kind == _FIXED:
+            t_ram = areas[rf] * k[rc] / (mu * self._ram_d)
+        else:
+            t_ram = np.zeros(len(rf))
+        diag = (np.bincount(c1[fi], t_int, n) + np.bincount(c2[fi], t_int, n)
+                + np.bincount(c1[fix], t_fix, n) + np.bincount(rc, t_ram, n)
+                + vol * (storage_dt - source_slope))
+        rhs = (vol * (source + storage_dt * self.pressure)
+               + np.bincount(c1[fix], t_fix * self._p_b[fix], n)
+               + np.bincount(c1[flx], areas[flx] * self._g_b[flx], n)
+               + np.bincount(rc, t_ram * self._ram_p, n))
+        if self._ram_kind == _FLUX:
+            rhs += np.bincount(rc, areas[rf] * self._ram_g, n)
+        diag = np.where(self.active, diag, 1.0)
+        rhs = np.where(self.active, rhs, 0.0)
+        off = np.zeros(len(self._interior))
+        off[self._both_pos] = -t_int
+        data = np.concatenate([off, off, diag])[self._perm]
+        matrix = sp.csr_matrix((data, self._indices, self._indptr),
+                               shape=(n, n))
+        return matrix, rhs, {"fi": fi, "t_int": t_int, "t_fix": t_fix,
+                             "t_ram": t_ram}
 
     def _solve_linear(self, matrix, rhs):
         """CG preconditioned by an earlier matrix's LU or AMG hierarchy."""
@@ -729,7 +742,7 @@ class DarcySolver:
         p, k, mu = self.pressure, sol["k"], self.viscosity
         c1, c2 = self._c1, self._c2
         pf = np.zeros(len(self.face_areas))
-        fi = np.flatnonzero(self._both_active)
+        fi = self._both_faces
         w1 = k[c1[fi]] / self._d1[fi]
         w2 = k[c2[fi]] / self._d2[fi]
         pf[fi] = (w1 * p[c1[fi]] + w2 * p[c2[fi]]) / (w1 + w2)

@@ -44,7 +44,8 @@ class KozenyCarman:
     def __call__(self, volume_fraction):
         """Permeability [length^2] of cells at solid ``volume_fraction``."""
         phi = np.asarray(volume_fraction, dtype=float)
-        return self.sauter_diameter ** 2 * (1.0 - phi) ** 3 / (180.0 * phi ** 2)
+        d2 = self.sauter_diameter ** 2
+        return d2 * (1.0 - phi) ** 3 / (180.0 * phi ** 2)
 
     def __repr__(self):
         return f"KozenyCarman(sauter_diameter={self.sauter_diameter!r})"
