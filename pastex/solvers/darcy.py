@@ -30,8 +30,8 @@ time. Second order in p on orthogonal (rectangular, smoothly graded) meshes.
 Linear algebra: the matrix is assembled directly from the FiPy mesh geometry
 into a fixed CSR pattern (no Python loop over cells or faces). It is
 symmetric positive definite and solved by conjugate gradients preconditioned
-with the factorisation (SuperLU, small meshes) or the algebraic multigrid
-hierarchy (pyamg Ruge-Stuben, large meshes) of an *earlier* matrix: while k
+with the factorisation (SuperLU, up to 2e5 cells) or the algebraic multigrid
+hierarchy (pyamg Ruge-Stuben, above) of an *earlier* matrix: while k
 changes slowly from call to call the old preconditioner stays good, and it is
 rebuilt when the extra iterations it has cost since its construction exceed
 its construction time. Measured in ``benchmarks/darcy_speed.py`` (see
