@@ -62,6 +62,14 @@ def test_grading_refines_toward_the_entry_corners():
 def test_straight_channel_and_rectangle():
     mesh = square_entry_die_mesh(4.0, 3.0, 4.0, 2.0, 0.5)
     assert len(mesh.cell_sets["entry_wall"][1]) == 0
+    # The empty set is still a known boundary name for the solver.
+    from pastex.solvers.darcy import DarcySolver, NoFlux
+    solver = DarcySolver(mesh, 1.0, boundaries={"entry_wall": NoFlux(),
+                                                "outlet": NoFlux(),
+                                                "inlet": NoFlux()},
+                         storage=1.0)
+    solver.solve(0.5, 0.0, dt=1.0)
+    assert solver.boundary_flow("entry_wall") == 0.0
     assert quad_areas(mesh).sum() == pytest.approx(20.0)
     rect = rectangle_mesh(2.0, 6.0, 1, 12)
     assert len(rect.cells[0].data) == 12

@@ -171,6 +171,8 @@ def to_fipy_mesh(mesh):
                                  f"{int((~exterior[pos]).sum())} line(s) are "
                                  f"interior edges, not on the boundary")
             ids.append(pos)
-        if ids:
-            boundaries[name] = np.unique(np.concatenate(ids))
+        # Empty sets are kept (a straight channel has no entry wall), so a
+        # condition on them is valid and flows through them are zero.
+        boundaries[name] = (np.unique(np.concatenate(ids)) if ids
+                            else np.zeros(0, dtype=np.int64))
     return FipyMesh(fmesh, boundaries, cells, points, block_sizes)
