@@ -14,12 +14,12 @@ timed part, measured in process CPU time (best of a few segments), so that
 other processes on a shared machine do not distort the ratios. The last line printed is one JSON object with the keys
 ``contacts_only``, ``pastex_lubrication``, ``lammps_lubricate_poly``
 [particle-steps/s], ``ratio_vs_lubricate_poly`` = (b)/(c) and
-``ratio_vs_contacts_only`` = (b)/(a).
+``ratio_vs_contacts_only`` = (b)/(a), plus ``n_particles`` and ``steps``.
 
 Usage::
 
     OMP_NUM_THREADS=1 python benchmarks/lubrication_speed.py [--particles 5000] [--steps 400]
-        [--warmup 100] [--repeats 3]
+        [--warmup 100] [--repeats 5]
 """
 
 from __future__ import annotations
@@ -212,7 +212,7 @@ def main(argv=None):
     parser.add_argument("--particles", type=int, default=5000)
     parser.add_argument("--steps", type=int, default=400, help="timed steps per case")
     parser.add_argument("--warmup", type=int, default=100, help="untimed steps per case")
-    parser.add_argument("--repeats", type=int, default=3, help="timed segments per case")
+    parser.add_argument("--repeats", type=int, default=5, help="timed segments per case")
     args = parser.parse_args(argv)
     box, types, positions = packing(args.particles)
     print(f"box {box:.3f}, {np.sum(types == 1)} small + {np.sum(types == 2)} large, "
@@ -229,6 +229,8 @@ def main(argv=None):
         rates[key] = run_case(kind, box, types, state, args.warmup, args.steps, args.repeats)
     rates["ratio_vs_lubricate_poly"] = rates["pastex_lubrication"] / rates["lammps_lubricate_poly"]
     rates["ratio_vs_contacts_only"] = rates["pastex_lubrication"] / rates["contacts_only"]
+    rates["n_particles"] = len(types)
+    rates["steps"] = args.steps
     print(json.dumps({k: float(f"{v:.4g}") for k, v in rates.items()}))
 
 
