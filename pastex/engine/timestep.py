@@ -105,7 +105,7 @@ class TimeStepPlan:
 
 
 def lubrication_time_step(diameters, density: float, lubrication: LubricationModel,
-                          safety: float = 0.5) -> float:
+                          safety: float = 0.5, frozen_diameters=()) -> float:
     """Gershgorin bound on the stable step of the lubrication dashpots [time].
 
     Parameters
@@ -118,6 +118,9 @@ def lubrication_time_step(diameters, density: float, lubrication: LubricationMod
         Lubrication model (viscosity, h_min, kind).
     safety : float
         Fraction of the bound used [-].
+    frozen_diameters : sequence of float
+        Diameters of immobile (wall) spheres [d]: infinite mass, and at most
+        half a shell of them touches a particle (a wall is one-sided).
     """
     if lubrication.kind == "none":
         return math.inf
@@ -134,6 +137,13 @@ def lubrication_time_step(diameters, density: float, lubrication: LubricationMod
                                          viscosity=lubrication.viscosity))
             z = kissing_number(di, dj)
             lam = max(lam, z * c * (1.0 / mi + 1.0 / math.sqrt(mi * mj)))
+        for dj in frozen_diameters:
+            dij = reduced_diameter(di, dj)
+            c = float(squeeze_resistance(di, dj, lubrication.h_min * dij, lubrication.h_min,
+                                         kind=_reference_kind(lubrication.kind),
+                                         viscosity=lubrication.viscosity))
+            z = math.ceil(0.5 * kissing_number(di, dj))
+            lam = max(lam, z * c / mi)
     return safety * 2.0 / lam
 
 
@@ -153,7 +163,8 @@ def contact_time_step(diameters, density: float, contact: ContactModel,
 def plan_time_step(diameters, contact: ContactModel, lubrication: LubricationModel,
                    rate: float, stokes_max: float, density: float | None = None,
                    dt: float | None = None, contact_resolution: float = 25.0,
-                   lubrication_safety: float = 0.5, key: str = "time") -> TimeStepPlan:
+                   lubrication_safety: float = 0.5, key: str = "time",
+                   frozen_diameters=()) -> TimeStepPlan:
     """Choose the density and the step for a run.
 
     Parameters
@@ -176,6 +187,8 @@ def plan_time_step(diameters, contact: ContactModel, lubrication: LubricationMod
         Fraction of the lubrication bound used [-].
     key : str
         Case-file section name used in error messages.
+    frozen_diameters : sequence of float
+        Diameters of frozen wall spheres [d] (see :func:`lubrication_time_step`).
     """
     rate = abs(rate)
     d = min(diameters)
@@ -187,7 +200,8 @@ def plan_time_step(diameters, contact: ContactModel, lubrication: LubricationMod
         raise InputError(f"{key}.density = {density:g} gives St = {st:.3g} above "
                          f"{key}.stokes_max = {stokes_max:g}: lower the density or raise the bound")
     dt_c = contact_time_step(diameters, density, contact, contact_resolution)
-    dt_l = lubrication_time_step(diameters, density, lubrication, lubrication_safety)
+    dt_l = lubrication_time_step(diameters, density, lubrication, lubrication_safety,
+                                 frozen_diameters)
     limit = min(dt_c, dt_l)
     if dt is None:
         dt = limit

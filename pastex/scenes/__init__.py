@@ -14,6 +14,7 @@ from pastex.errors import InputError
 #: scene name -> (module, case class name)
 SCENES = {
     "rheometer": ("pastex.scenes.rheometer", "RheometerCase"),
+    "extrusion": ("pastex.scenes.extrusion", "ExtrusionCase"),
 }
 
 #: the built-in case ``pastex run`` uses when given no file

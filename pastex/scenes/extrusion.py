@@ -1,0 +1,786 @@
+"""Extrusion scene: paste flowing through a planar square-entry die (seed ch. 6).
+
+The uncoupled baseline of the thesis: contacts + lubrication, no pore
+pressure. Two drives:
+
+force
+    the seed's: a constant body force F on every particle inside an
+    insertion box at the upstream end of the barrel; the box is refilled
+    towards ``paste.fill_fraction`` as particles leave it; continuous feed.
+ram
+    a rigid plate of wall spheres advancing at constant velocity into a
+    finite billet (filled at ``paste.fill_fraction``); the ram force is
+    measured (the industrial protocol that Benbow-Bridgwater data need).
+
+The outlet is open: particles past the die exit are removed and counted as
+extrudate.
+
+Each step: velocity-Verlet on the paste -> drive (body force or ram motion)
+-> pair forces (contacts + lubrication, walls frozen). Every ``samples_per_interval``
+snapshots within an interval: particles are binned into the mesh cells (centre
+binning, as the seed's d x d x depth bins) for volume fraction, velocity and
+stress; every interval: outlet removal, insertion refill, a time-series row,
+and (every few intervals) a field file.
+
+Regions used for the pressure drops (seed section 6.3.2, scaled by W0, W):
+barrel start ``[x_start, x_start + W0/4]`` with ``x_start`` the end of the
+insertion box (force) or the ram face (ram); barrel end
+``[L_b - 3/4 W0, L_b - W0/2]``; die start ``[L_b + W/2, L_b + W]``; exit
+pressure 0. Pressures are means over the centreline band |y| < W/2 of the mean
+normal stress ``P = -tr(sigma)/3`` (the seed's "pressure"); the axial stress
+``-sigma_xx`` is reported alongside (what a ram or transducer feels).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from pastex.case import param
+from pastex.errors import InputError, RunFailed
+from pastex.geometries.die import PRESETS, SquareEntryDie
+from pastex.scenes.common import ContactSection, LubricationSection, TimeSection
+
+#: random close packing of the bidisperse paste: no billet can start denser
+RANDOM_CLOSE_PACKING = 0.64
+
+
+@dataclass(frozen=True)
+class DieSection:
+    """Die geometry: a preset, any dimension overridden (lengths in d)."""
+
+    preset: str = param("small", "-", "small (W0 24, L_b 36, W 8, L 8, depth 3), medium, or seed (W0 100, L_b 300, W 20, L 160, depth 5)", choices=tuple(PRESETS))
+    barrel_width: float | None = param(None, "d", "W0 (default: preset)", optional=True)
+    barrel_length: float | None = param(None, "d", "inlet to die entry (default: preset)", optional=True)
+    die_width: float | None = param(None, "d", "W (default: preset)", optional=True)
+    die_length: float | None = param(None, "d", "die land length L (default: preset)", optional=True)
+    depth: float | None = param(None, "d", "periodic depth in z (default: preset)", optional=True)
+    wall_diameter: float = param(0.5, "d", "diameter of the frozen wall spheres", lo=0.1, hi=1.0)
+    wall_friction: float = param(0.0, "-", "particle-wall Coulomb friction mu_w", lo=0)
+    cell_size: float = param(1.0, "d", "edge of the measurement cells (seed: d)", lo=0.25)
+
+    def geometry(self) -> SquareEntryDie:
+        dims = dict(PRESETS[self.preset])
+        for k in dims:
+            if getattr(self, k) is not None:
+                dims[k] = getattr(self, k)
+        return SquareEntryDie(wall_diameter=self.wall_diameter, **dims)
+
+    def validate(self, prefix):
+        for k in ("barrel_width", "barrel_length", "die_width", "die_length", "depth"):
+            v = getattr(self, k)
+            if v is not None and not v > 0:
+                raise InputError(f"{prefix}.{k} = {v} must be a positive length")
+        self.geometry().validate(prefix)
+
+
+@dataclass(frozen=True)
+class PasteSection:
+    """The paste: bidisperse spheres (seed section 6.2.1: d and 1.5d, 1:1 by number)."""
+
+    diameters: tuple[float, float] = param((1.0, 1.5), "d", "small and large diameters", lo=0, lo_open=True)
+    basis: str = param("number", "-", "whether small_share counts number or volume", choices=("number", "volume"))
+    small_share: float = param(0.5, "-", "share of small particles (by basis)", lo=0, hi=1)
+    fill_fraction: float = param(0.5, "-", "volume fraction of the insertion box (force drive) or of the billet phi_0 (ram)", lo=0, lo_open=True)
+
+    def validate(self, prefix):
+        if self.diameters[0] > self.diameters[1]:
+            raise InputError(f"{prefix}.diameters must list the small diameter first")
+        if self.fill_fraction >= RANDOM_CLOSE_PACKING:
+            raise InputError(f"{prefix}.fill_fraction = {self.fill_fraction} is at or above "
+                             f"random close packing ({RANDOM_CLOSE_PACKING}): no billet can be that dense")
+
+
+@dataclass(frozen=True)
+class DriveSection:
+    """What pushes the paste."""
+
+    kind: str = param("force", "-", "force: the seed's body force in an insertion box; ram: a plate at constant velocity", choices=("force", "ram"))
+    force: float = param(1.0, "force", "force drive: body force F on each particle in the insertion box", lo=0)
+    insertion_length: float | None = param(None, "d", "force drive: length of the insertion box from x = 0 (default W0/4)", lo=0, lo_open=True, optional=True)
+    ram_velocity: float = param(0.01, "d/time", "ram drive: ram speed", lo=0, lo_open=True)
+    ram_stroke: float | None = param(None, "d", "ram drive: distance the ram travels (default: half the barrel)", lo=0, lo_open=True, optional=True)
+
+    def validate(self, prefix):
+        if self.kind == "force" and not self.force > 0:
+            raise InputError(f"{prefix}.force = {self.force} must be positive for the force drive")
+
+
+@dataclass(frozen=True)
+class RunSection:
+    """Run length and sampling."""
+
+    duration: float | None = param(None, "time", "simulated time (default: the paste crosses the barrel twice at the estimated rate; ram: the stroke)", lo=0, lo_open=True, optional=True)
+    intervals: int = param(40, "-", "sampling intervals (time-series rows)", lo=4)
+    samples_per_interval: int = param(5, "-", "snapshots binned per interval", lo=1)
+    average_from: float = param(0.5, "-", "mean fields and summary use intervals after this fraction of the run", lo=0, hi=1, hi_open=True)
+    field_frames: int = param(10, "-", "field files (VTU) written over the run", lo=0)
+    rate_estimate: float | None = param(None, "1/time", "characteristic die shear rate used to choose the particle mass (default: from the drive)", lo=0, lo_open=True, optional=True)
+
+
+@dataclass(frozen=True)
+class ExtrusionTimeSection(TimeSection):
+    """Time step and particle mass (DESIGN section 2); St is measured at the die wall."""
+
+    stokes_max: float = param(0.1, "-", "upper bound on St = rho gdot d^2/eta_f at the "
+                              "estimated die shear rate; sets the particle density when "
+                              "density is not given", lo=0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class ExtrusionOutput:
+    """What a run writes besides summary.json, timeseries.csv, fields/ and profiles.csv."""
+
+    dump_frames: int = param(0, "-", "LAMMPS dump frames over the run (OVITO); 0: none", lo=0)
+    lammps_log: bool = param(False, "-", "keep LAMMPS's own log in the output directory")
+
+
+@dataclass(frozen=True)
+class ExtrusionCase:
+    """An extrusion case (``scene = "extrusion"``)."""
+
+    scene_name: ClassVar[str] = "extrusion"
+    scene: str = param("extrusion", "-", "scene to run", choices=("extrusion",))
+    seed: int = param(1, "-", "random seed of the initial fill and of insertions", lo=0)
+    title: str = param("", "-", "free text copied to summary.json")
+    die: DieSection = field(default_factory=DieSection)
+    paste: PasteSection = field(default_factory=PasteSection)
+    contact: ContactSection = field(default_factory=ContactSection)
+    lubrication: LubricationSection = field(default_factory=LubricationSection)
+    drive: DriveSection = field(default_factory=DriveSection)
+    run: RunSection = field(default_factory=RunSection)
+    time: ExtrusionTimeSection = field(default_factory=ExtrusionTimeSection)
+    output: ExtrusionOutput = field(default_factory=ExtrusionOutput)
+
+    def validate(self):
+        g = self.die.geometry()
+        g.validate("die", largest=self.paste.diameters[1])
+        if self.drive.kind == "force":
+            ins = self.insertion_length
+            if ins >= g.barrel_length - 0.75 * g.barrel_width:
+                raise InputError(f"drive.insertion_length = {ins:g} leaves no barrel between "
+                                 "the insertion box and the entry region: shorten it or "
+                                 "lengthen die.barrel_length")
+        elif self.stroke >= g.barrel_length - 0.25 * g.barrel_width:
+            raise InputError(f"drive.ram_stroke = {self.stroke:g} would bring the ram within "
+                             "W0/4 of the die entry: shorten it")
+
+    @property
+    def insertion_length(self) -> float:
+        g = self.die.geometry()
+        return self.drive.insertion_length or 0.25 * g.barrel_width
+
+    @property
+    def stroke(self) -> float:
+        return self.drive.ram_stroke or 0.5 * self.die.geometry().barrel_length
+
+
+# ---------------------------------------------------------------------------
+# physics estimates used before the run
+
+#: relative viscosity assumed for the a priori rate estimate of the force drive
+_ETA_R_GUESS = 300.0
+
+
+def _mean_particle_volume(paste: PasteSection) -> float:
+    from pastex.engine.packing import bidisperse_counts
+
+    n1, n2 = bidisperse_counts(1000, paste.diameters, paste.small_share, paste.basis)
+    return math.pi / 6 * (n1 * paste.diameters[0] ** 3 + n2 * paste.diameters[1] ** 3) / (n1 + n2)
+
+
+def characteristic_rate(case: ExtrusionCase) -> float:
+    """Die wall shear-rate estimate ``2 V_die / W`` [1/time] used to choose the mass.
+
+    Ram drive: exact from continuity, ``V_die = V_ram W0/W``. Force drive: the
+    drive pressure ``P_d = F n_box / (W0 depth)`` over an assumed paste
+    viscosity ``300 eta_f`` (the shear rate the die wall would see if the whole
+    drive pressure sheared a layer of one die width); it scales as F/eta_f,
+    so runs that differ only by F or eta_f get the same St.
+    """
+    if case.run.rate_estimate is not None:
+        return case.run.rate_estimate
+    g = case.die.geometry()
+    if case.drive.kind == "ram":
+        return 2.0 * case.drive.ram_velocity * g.contraction_ratio / g.die_width
+    n_box = case.paste.fill_fraction * case.insertion_length * g.barrel_width * g.depth \
+        / _mean_particle_volume(case.paste)
+    p_drive = case.drive.force * n_box / (g.barrel_width * g.depth)
+    return p_drive / (_ETA_R_GUESS * case.lubrication.viscosity)
+
+
+def time_step_plan(case: ExtrusionCase):
+    """Time step, density and control numbers of an extrusion case."""
+    from pastex.engine.timestep import plan_time_step
+
+    t = case.time
+    return plan_time_step(case.paste.diameters, case.contact.model(case.die.wall_friction),
+                          case.lubrication.as_model(), characteristic_rate(case), t.stokes_max,
+                          density=t.density, dt=t.dt, contact_resolution=t.contact_resolution,
+                          lubrication_safety=t.lubrication_safety,
+                          frozen_diameters=(case.die.wall_diameter,))
+
+
+def run_duration(case: ExtrusionCase) -> float:
+    """Simulated time of the run [time]."""
+    if case.run.duration is not None:
+        return case.run.duration
+    g = case.die.geometry()
+    if case.drive.kind == "ram":
+        return case.stroke / case.drive.ram_velocity
+    v_die = 0.5 * characteristic_rate(case) * g.die_width
+    v_barrel = v_die / g.contraction_ratio
+    return 2.0 * g.barrel_length / v_barrel
+
+
+_SPEED_ESTIMATE = 2.0e6  # particle-steps/s of the full model on one core
+
+
+def advise(case: ExtrusionCase) -> dict:
+    """What a run of ``case`` would use and cost, without running it."""
+    plan = time_step_plan(case)
+    g = case.die.geometry()
+    n = (g.barrel_length * g.barrel_width + g.die_length * g.die_width) * g.depth \
+        * 0.55 / _mean_particle_volume(case.paste)
+    steps = run_duration(case) / plan.dt
+    return {
+        "scene": "extrusion", "drive": case.drive.kind,
+        "characteristic_rate": characteristic_rate(case),
+        "stokes_number": plan.stokes_number, "reduced_shear_rate": plan.reduced_shear_rate,
+        "density": plan.density, "time_step": plan.dt, "time_step_limited_by": plan.limited_by,
+        "dt_contact": plan.dt_contact, "dt_lubrication": plan.dt_lubrication,
+        "duration": run_duration(case), "steps": steps, "particles_estimate": n,
+        "particle_steps": steps * n, "estimated_wall_time_s": steps * n / _SPEED_ESTIMATE,
+        "warnings": "; ".join(plan.warnings) or "none",
+    }
+
+
+# ---------------------------------------------------------------------------
+# initial fill
+
+
+def lattice_fill(lo, hi, diameters, n_small_share, rng, spacing):
+    """Non-overlapping particles on a jittered cubic lattice in a box.
+
+    Parameters
+    ----------
+    lo, hi : (3,) arrays
+        Box corners [d] (z periodic: its length is divided into whole cells).
+    diameters : (float, float)
+        Small and large diameters [d].
+    n_small_share : float
+        Number share of small particles [-].
+    rng : numpy Generator
+    spacing : float
+        Lattice spacing [d], >= the large diameter.
+
+    Returns
+    -------
+    (positions (n, 3), diameters (n,))
+    """
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    counts = np.maximum(1, np.floor((hi - lo) / spacing).astype(int))
+    cell = (hi - lo) / counts
+    grid = np.stack(np.meshgrid(*[np.arange(c) for c in counts], indexing="ij"), -1).reshape(-1, 3)
+    n = len(grid)
+    diam = np.where(rng.random(n) < n_small_share, diameters[0], diameters[1])
+    room = 0.5 * (cell.min() - diam)  # jitter that cannot make neighbours overlap
+    pos = lo + (grid + 0.5) * cell + (rng.random((n, 3)) * 2 - 1) * room[:, None]
+    return pos, diam
+
+
+class _Binner:
+    """Accumulates per-cell sums of particle data between resets."""
+
+    FIELDS = ("volume", "vx", "vy", "vz", "sxx", "syy", "szz", "sxy", "hxx", "hyy", "hzz", "count")
+
+    def __init__(self, n_cells):
+        self.n = n_cells
+        self.reset()
+
+    def reset(self):
+        self.sums = np.zeros((len(self.FIELDS), self.n))
+        self.snapshots = 0
+
+    def add(self, cell, vol, v, stress, hydro):
+        ok = cell >= 0
+        c = cell[ok]
+        cols = [vol, vol * v[:, 0], vol * v[:, 1], vol * v[:, 2], stress[:, 0], stress[:, 1],
+                stress[:, 2], stress[:, 3], hydro[:, 0], hydro[:, 1], hydro[:, 2],
+                np.ones_like(vol)]
+        for k, col in enumerate(cols):
+            self.sums[k] += np.bincount(c, weights=col[ok], minlength=self.n)
+        self.snapshots += 1
+
+    def fields(self, cell_volume) -> dict:
+        """Cell fields: volume fraction, velocity, stresses [stress units]."""
+        s = self.sums / max(1, self.snapshots)
+        vol = s[0]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            occupied = vol > 0
+            vel = np.where(occupied, s[1:4] / vol, np.nan).T
+            # per-atom stress (LAMMPS stress/atom, pressure x volume) -> sigma = sum / V
+            sig = s[4:8] / cell_volume
+            hyd = s[8:11] / cell_volume
+        nan = np.where(occupied, 1.0, np.nan)
+        p_total = -(sig[0] + sig[1] + sig[2]) / 3.0 * nan
+        p_hydro = -(hyd[0] + hyd[1] + hyd[2]) / 3.0 * nan
+        return {
+            "volume_fraction": vol / cell_volume,
+            "velocity": vel,
+            "speed": np.linalg.norm(vel, axis=1),
+            "pressure": p_total,
+            "axial_stress": -sig[0] * nan,
+            "shear_stress": sig[3] * nan,
+            "hydrodynamic_pressure": p_hydro,
+            "contact_pressure": p_total - p_hydro,
+        }
+
+
+# ---------------------------------------------------------------------------
+# the run
+
+_PASTE_TYPES = (1, 2)
+_WALL, _RAM = 3, 4
+
+
+class ExtrusionRun:
+    """One extrusion simulation (build with the case, then :meth:`execute`)."""
+
+    def __init__(self, case: ExtrusionCase, out_dir: Path, quiet: bool = False):
+        from pastex.geometries.locate import TensorCellLocator
+
+        self.case = case
+        self.out = Path(out_dir)
+        self.quiet = quiet
+        self.geom = case.die.geometry()
+        self.mesh = self.geom.fluid_mesh(case.die.cell_size)
+        self.locator = TensorCellLocator(self.mesh)
+        self.cell_volume = self.locator.areas * self.geom.depth
+        self.plan = time_step_plan(case)
+        self.duration = run_duration(case)
+        self.rng = np.random.default_rng(case.seed)
+        self.diam = case.paste.diameters
+        self.extruded_volume = 0.0
+        self.next_id = 1
+        self._ran = False
+        self._regions()
+
+    # -- regions -------------------------------------------------------------
+    def _regions(self):
+        g = self.geom
+        c = self.locator.centers
+        band = np.abs(c[:, 1]) < 0.5 * g.die_width
+        w0, w, xe = g.barrel_width, g.die_width, g.x_entry
+        self.x_start0 = self.case.insertion_length if self.case.drive.kind == "force" else 0.0
+
+        def xband(a, b):
+            return band & (c[:, 0] >= a) & (c[:, 0] <= b)
+
+        self.band = band
+        self.xband = xband
+        self.reg_barrel_end = xband(max(self.x_start0, xe - 0.75 * w0), xe - 0.5 * w0)
+        self.reg_die_start = xband(xe + 0.5 * w, min(g.x_exit, xe + w))
+        self.reg_extrudate = (c[:, 0] > max(xe, g.x_exit - w)) & (c[:, 0] <= g.x_exit)
+        self.reg_die = (c[:, 0] > xe + 0.5 * w) & (c[:, 0] <= g.x_exit)
+        self.reg_corner = (c[:, 0] > xe - 0.5 * w0) & (c[:, 0] < xe) & ~band
+
+    # -- setup -------------------------------------------------------------
+    def _create(self, pos, types, diam):
+        """Add particles with their diameters and the run's density."""
+        n = len(pos)
+        if n == 0:
+            return
+        first, last = self.next_id, self.next_id + n - 1
+        self.next_id += n
+        if self.eng.lmp.extract_global("ntimestep") == 0 and not self._ran:
+            self.eng.lmp.create_atoms(n, list(range(first, last + 1)), list(map(int, types)),
+                                      np.ravel(pos).tolist())
+        else:
+            # the library's bulk create_atoms does not grow the per-atom arrays of
+            # fixes defined by then (granular history, ave/atom) and crashes:
+            # insert with the create_atoms command (a few dozen per interval)
+            self.eng.commands(f"create_atoms {int(t)} single {p[0]:.17g} {p[1]:.17g} "
+                              f"{p[2]:.17g} units box" for t, p in zip(types, pos))
+        nlocal = self.eng.lmp.extract_setting("nlocal")
+        ids = self.eng.lmp.numpy.extract_atom("id")[:nlocal]
+        radius = self.eng.lmp.numpy.extract_atom("radius")[:nlocal]
+        new = (ids >= first) & (ids <= last)
+        radius[new] = 0.5 * np.asarray(diam, float)[ids[new] - first]
+        # mass from the radius just set
+        self.eng.command(f"set atom {first}*{last} density {self.plan.density:.17g}")
+
+    def setup(self):
+        from pastex.engine.engine import ParticleEngine
+
+        case, g = self.case, self.geom
+        log = self.out / "log.lammps" if case.output.lammps_log else None
+        self.eng = eng = ParticleEngine(log=log)
+        x_back = 0.0
+        (xlo, xhi), (ylo, yhi), (zlo, zhi) = g.box(x_back - 1.0)
+        eng.commands([
+            "boundary f f p",
+            f"region pastex_box block {xlo:.17g} {xhi:.17g} {ylo:.17g} {yhi:.17g} {zlo:.17g} {zhi:.17g} units box",
+            "create_box 4 pastex_box",
+            "neighbor 0.3 bin",
+            "neigh_modify delay 0 every 1 check yes",
+        ])
+        walls = g.wall_sites(back_wall=case.drive.kind == "force", x_back=x_back)
+        self._create(walls, np.full(len(walls), _WALL), np.full(len(walls), g.wall_diameter))
+        if case.drive.kind == "ram":
+            ram = g.ram_sites(0.0)
+            self._create(ram, np.full(len(ram), _RAM), np.full(len(ram), g.wall_diameter))
+        # initial paste: the barrel (and billet) on a jittered lattice
+        share = self._number_share()
+        spacing = self._lattice_spacing(case.paste.fill_fraction)
+        h0 = 0.5 * g.barrel_width - 0.5
+        pos, diam = lattice_fill([0.5, -h0, 0.0], [g.x_entry - 0.5, h0, g.depth], self.diam,
+                                 share, self.rng, spacing)
+        types = np.where(diam == self.diam[0], 1, 2)
+        self._create(pos, types, diam)
+        eng.commands([
+            "group pastex_paste type 1 2",
+            f"group pastex_walls type {_WALL} {_RAM}",
+            f"group pastex_ram type {_RAM}",
+            "velocity all set 0 0 0",
+            "set group all omega 0 0 0",
+        ])
+        eng.set_force_field(case.contact.model(case.die.wall_friction), case.lubrication.as_model(),
+                            {1: self.diam[0], 2: self.diam[1], _WALL: g.wall_diameter,
+                             _RAM: g.wall_diameter}, wall_types=(_WALL, _RAM))
+        eng.commands([
+            f"timestep {self.plan.dt:.17g}",
+            "fix pastex_nve pastex_paste nve/sphere",
+            "compute pastex_sa pastex_paste stress/atom NULL pair",
+            "thermo_style custom step", "thermo 0",
+        ])
+        if case.drive.kind == "force":
+            eng.commands([
+                f"region pastex_ins block {xlo:.17g} {self.case.insertion_length:.17g} INF INF INF INF units box",
+                f"fix pastex_drive pastex_paste addforce {case.drive.force:.17g} 0.0 0.0 region pastex_ins",
+            ])
+        else:
+            eng.commands([
+                f"fix pastex_move pastex_ram move linear {case.drive.ram_velocity:.17g} 0 0",
+                "compute pastex_ramf pastex_ram reduce sum fx",
+            ])
+
+    def _number_share(self) -> float:
+        p = self.case.paste
+        if p.basis == "number":
+            return p.small_share
+        from pastex.engine.packing import bidisperse_counts
+
+        n1, n2 = bidisperse_counts(10000, p.diameters, p.small_share, "volume")
+        return n1 / (n1 + n2)
+
+    def _lattice_spacing(self, phi) -> float:
+        # the densest jittered lattice is limited by the large diameter
+        v = _mean_particle_volume(self.case.paste)
+        return max(self.diam[1] * 1.02, (v / phi) ** (1.0 / 3.0))
+
+    # -- per-interval operations ----------------------------------------------
+    def _paste_arrays(self):
+        a = self.eng.atoms("x", "v", "radius", "type", "id")
+        paste = (a["type"] == 1) | (a["type"] == 2)
+        return {k: v[paste] for k, v in a.items()}, paste
+
+    def _stress_atom(self, mask):
+        """Per-atom pair stress averaged over the last sub-interval [pressure x volume]."""
+        from lammps import LMP_STYLE_ATOM, LMP_TYPE_ARRAY
+
+        arr = self.eng.lmp.numpy.extract_fix("pastex_saavg", LMP_STYLE_ATOM, LMP_TYPE_ARRAY)
+        n = self.eng.lmp.extract_setting("nlocal")
+        return np.array(arr[:n])[mask]
+
+    def _remove_extrudate(self) -> int:
+        a, _ = self._paste_arrays()
+        gone = a["x"][:, 0] > self.geom.x_exit + 0.5
+        if not gone.any():
+            return 0
+        self.extruded_volume += float((4.0 / 3.0 * np.pi * a["radius"][gone] ** 3).sum())
+        ids = a["id"][gone]
+        self.eng.command("group pastex_gone id " + " ".join(map(str, ids.tolist())))
+        self.eng.command("delete_atoms group pastex_gone compress yes")
+        self.eng.command("group pastex_gone delete")
+        # compress renumbers the IDs 1..N
+        self.next_id = self.eng.natoms + 1
+        return int(gone.sum())
+
+    def _refill(self) -> int:
+        """Top the insertion box up towards the fill fraction (force drive)."""
+        from scipy.spatial import cKDTree
+
+        g, L = self.geom, self.case.insertion_length
+        a, _ = self._paste_arrays()
+        x = a["x"]
+        h0 = 0.5 * g.barrel_width
+        in_box = x[:, 0] < L
+        box_vol = L * g.barrel_width * g.depth
+        deficit = self.case.paste.fill_fraction * box_vol - (4 / 3 * np.pi * a["radius"][in_box] ** 3).sum()
+        if deficit <= 0:
+            return 0
+        spacing = self._lattice_spacing(self.case.paste.fill_fraction)
+        cand, dcand = lattice_fill([0.5, -h0 + 0.5, 0.0], [L, h0 - 0.5, g.depth], self.diam,
+                                   self._number_share(), self.rng, spacing)
+        # keep candidates clear of existing particles (periodic in z by images)
+        near = x[:, 0] < L + 2.0
+        pts = x[near]
+        rad = a["radius"][near]
+        imgs = np.concatenate([pts, pts + [0, 0, g.depth], pts - [0, 0, g.depth]])
+        rads = np.concatenate([rad, rad, rad])
+        ok = np.ones(len(cand), bool)
+        if len(imgs):
+            tree = cKDTree(imgs)
+            dist, idx = tree.query(cand, k=min(8, len(imgs)))
+            dist, idx = np.atleast_2d(dist), np.atleast_2d(idx)
+            gap = dist - rads[idx] - 0.5 * dcand[:, None]
+            ok = (gap > 0.05).all(axis=1)
+        cand, dcand = cand[ok], dcand[ok]
+        order = self.rng.permutation(len(cand))
+        vols = 4 / 3 * np.pi * (0.5 * dcand[order]) ** 3
+        take = order[: int(np.searchsorted(np.cumsum(vols), deficit)) + 1]
+        if take.size == 0:
+            return 0
+        vbox = a["v"][in_box].mean(axis=0) if in_box.any() else np.zeros(3)
+        first = self.next_id
+        self._create(cand[take], np.where(dcand[take] == self.diam[0], 1, 2), dcand[take])
+        self.eng.command(f"group pastex_new id {first}:{self.next_id - 1}")
+        self.eng.command(f"velocity pastex_new set {vbox[0]:.17g} {vbox[1]:.17g} 0 sum no units box")
+        self.eng.command("group pastex_paste type 1 2")
+        self.eng.command("group pastex_new delete")
+        return int(take.size)
+
+    # -- measurements ---------------------------------------------------------
+    def _snapshot(self, binners):
+        a, mask = self._paste_arrays()
+        stress = self._stress_atom(mask)
+        hydro = self._hydro_stress_atom(mask)
+        cell = self.locator.locate(a["x"])
+        vol = 4.0 / 3.0 * np.pi * a["radius"] ** 3
+        for b in binners:
+            b.add(cell, vol, a["v"], stress, hydro)
+        return a
+
+    def _hydro_stress_atom(self, mask):
+        """Per-atom hydrodynamic stress (xx, yy, zz) [pressure x volume]."""
+        if not self.has_hydro:
+            return np.zeros((int(mask.sum()), 3))
+        from lammps import LMP_STYLE_ATOM, LMP_TYPE_ARRAY
+
+        arr = self.eng.lmp.numpy.extract_compute("pastex_sh", LMP_STYLE_ATOM, LMP_TYPE_ARRAY)
+        n = self.eng.lmp.extract_setting("nlocal")
+        return np.array(arr[:n])[mask][:, :3]
+
+    def _band_mean(self, f, region):
+        vals = f[region]
+        vals = vals[np.isfinite(vals)]
+        return float(vals.mean()) if vals.size else math.nan
+
+    def pressure_drops(self, fields, x_start) -> dict:
+        """Pressure drops (barrel, entry, die, total) from cell fields."""
+        w0 = self.geom.barrel_width
+        out = {}
+        for name, key in (("pressure", "pressure"), ("axial", "axial_stress")):
+            f = fields[key]
+            p_start = self._band_mean(f, self.xband(x_start, x_start + 0.25 * w0))
+            p_end = self._band_mean(f, self.reg_barrel_end)
+            p_die = self._band_mean(f, self.reg_die_start)
+            pre = "pressure_drop" if name == "pressure" else "axial_stress_drop"
+            out[f"{pre}_barrel"] = p_start - p_end
+            out[f"{pre}_entry"] = p_end - p_die
+            out[f"{pre}_die"] = p_die
+            out[f"{pre}_total"] = p_start
+        return out
+
+    def velocities(self, fields, x_start) -> dict:
+        """Barrel and die velocities (volume-weighted cell means) [d/time]."""
+        g = self.geom
+        c = self.locator.centers
+        phi = np.nan_to_num(fields["volume_fraction"])
+        vx = np.nan_to_num(fields["velocity"][:, 0])
+        w = phi * self.locator.areas
+        barrel = (c[:, 0] > x_start) & (c[:, 0] < g.x_entry - 0.5 * g.barrel_width)
+        die = self.reg_die
+        vb = float((w * vx)[barrel].sum() / w[barrel].sum()) if w[barrel].sum() > 0 else math.nan
+        vd = float((w * vx)[die].sum() / w[die].sum()) if w[die].sum() > 0 else math.nan
+        return {"barrel_velocity": vb, "die_velocity": vd}
+
+    # -- main loop ------------------------------------------------------------
+    def execute(self) -> dict:
+        from pastex.output import Progress, write_csv, write_json
+
+        t0 = time.perf_counter()
+        case, g, plan = self.case, self.geom, self.plan
+        if not self.quiet:
+            print(f"pastex extrusion: {plan.describe().replace('per unit strain', 'per unit die strain')}",
+                  flush=True)
+            for w in plan.warnings:
+                print(f"pastex extrusion: warning: {w}", flush=True)
+        self.setup()
+        self.has_hydro = False
+        (self.out / "fields").mkdir(exist_ok=True)
+        n_int = case.run.intervals
+        steps_per_interval = max(case.run.samples_per_interval,
+                                 int(round(self.duration / plan.dt / n_int)))
+        sub = max(1, steps_per_interval // case.run.samples_per_interval)
+        steps_per_interval = sub * case.run.samples_per_interval
+        # per-atom stress averaged over each sub-interval (every step tallied);
+        # runs are whole sub-intervals, so each ends on an averaging step
+        self.eng.command(f"fix pastex_saavg pastex_paste ave/atom 1 {sub} {sub} "
+                         "c_pastex_sa[1] c_pastex_sa[2] c_pastex_sa[3] c_pastex_sa[4]")
+        dt = plan.dt
+        avg_start = int(math.floor(case.run.average_from * n_int))
+        frame_every = max(1, n_int // case.run.field_frames) if case.run.field_frames else 0
+        if case.output.dump_frames:
+            every = max(1, n_int * steps_per_interval // case.output.dump_frames)
+            self.eng.command(f"dump pastex_dump all custom {every} {self.out / 'particles.lammpstrj'} "
+                             "id type radius x y z vx vy vz omegax omegay omegaz")
+        mean = _Binner(self.locator.n_cells)
+        interval = _Binner(self.locator.n_cells)
+        prog = Progress(n_int, "extrusion", quiet=self.quiet)
+        rows, frames = [], 0
+        steps = 0
+        ram_area = g.barrel_width * g.depth
+        for k in range(n_int):
+            interval.reset()
+            vol_before = self.extruded_volume
+            for _ in range(case.run.samples_per_interval):
+                self.eng.run(sub)
+                self._ran = True
+                steps += sub
+                binners = (interval, mean) if k >= avg_start else (interval,)
+                a = self._snapshot(binners)
+            if not np.all(np.isfinite(a["v"])):
+                raise RunFailed("non-finite particle velocities: the run is unstable; lower "
+                                "time.dt or time.lubrication_safety")
+            t = steps * dt
+            removed = self._remove_extrudate()
+            inserted = self._refill() if case.drive.kind == "force" else 0
+            f = interval.fields(self.cell_volume)
+            x_start = self._x_start(t)
+            row = {"time": t, "particles": int(len(a["x"]) - removed + inserted),
+                   "removed": removed, "inserted": inserted,
+                   "flow_rate": (self.extruded_volume - vol_before) / (steps_per_interval * dt)}
+            if case.drive.kind == "force":
+                n_box = int((a["x"][:, 0] < case.insertion_length).sum())
+                row["drive_force"] = case.drive.force * n_box
+            else:
+                ram_force = -float(self.eng.lmp.extract_compute("pastex_ramf", 0, 0))
+                row.update(ram_displacement=case.drive.ram_velocity * t, ram_force=ram_force,
+                           ram_pressure=ram_force / ram_area)
+            row.update(self.velocities(f, x_start))
+            row.update(self.pressure_drops(f, x_start))
+            rows.append(row)
+            if frame_every and (k + 1) % frame_every == 0:
+                frames += 1
+                self._write_fields(self.out / "fields" / f"fields_{frames:04d}.vtu", f)
+            prog.update(k + 1, f"t {t:.4g}  particles {row['particles']}")
+        prog.close()
+        fields = mean.fields(self.cell_volume)
+        self._write_fields(self.out / "fields" / "mean.vtu", fields)
+        profile = self._profile(fields)
+        write_csv(self.out / "profiles.csv", profile)
+        summary = self._summary(fields, rows, avg_start, steps)
+        summary["wall_time_s"] = time.perf_counter() - t0
+        write_csv(self.out / "timeseries.csv", rows)
+        write_json(self.out / "summary.json", summary)
+        self.eng.close()
+        return summary
+
+    def _x_start(self, t):
+        if self.case.drive.kind == "force":
+            return self.case.insertion_length
+        return self.case.drive.ram_velocity * t + 0.5
+
+    def _write_fields(self, path, fields):
+        import meshio
+
+        quads = self.mesh.cells[0].data
+        m = meshio.Mesh(self.mesh.points, [("quad", quads)],
+                        cell_data={k: [np.asarray(v, float)] for k, v in fields.items()})
+        m.write(path)
+
+    def _profile(self, fields) -> list[dict]:
+        c = self.locator.centers
+        xs = np.unique(np.round(c[self.band, 0], 9))
+        rows = []
+        for x in xs:
+            sel = self.band & (np.abs(c[:, 0] - x) < 1e-6)
+            rows.append({"x": float(x),
+                         "pressure": self._band_mean(fields["pressure"], sel),
+                         "axial_stress": self._band_mean(fields["axial_stress"], sel),
+                         "volume_fraction": self._band_mean(fields["volume_fraction"], sel),
+                         "velocity_x": self._band_mean(fields["velocity"][:, 0], sel)})
+        return rows
+
+    def _summary(self, fields, rows, avg_start, steps) -> dict:
+        case, g, plan = self.case, self.geom, self.plan
+        win = rows[avg_start:]
+        x_start = self._x_start(rows[-1]["time"]) if case.drive.kind == "ram" else self.case.insertion_length
+        out = {"scene": "extrusion", "drive": case.drive.kind, "title": case.title,
+               "barrel_width": g.barrel_width, "barrel_length": g.barrel_length,
+               "die_width": g.die_width, "die_length": g.die_length, "depth": g.depth}
+        out.update(self.velocities(fields, x_start))
+        out.update(self.pressure_drops(fields, x_start))
+        vb = out["barrel_velocity"]
+        speed = fields["speed"]
+        out["static_zone_cells"] = int((self.reg_corner & np.isfinite(speed)
+                                        & (speed < 0.25 * abs(vb))).sum())
+        phi = fields["volume_fraction"]
+        occupied = g.inside(self.locator.centers) & (self.locator.centers[:, 0] > x_start)
+        out["mean_volume_fraction"] = float(np.nanmean(phi[occupied]))
+        out["extrudate_volume_fraction"] = float(np.nanmean(phi[self.reg_extrudate]))
+        flow = np.array([r["flow_rate"] for r in win])
+        parts = np.array([r["particles"] for r in win], float)
+        out["extrudate_flow_rate"] = float(flow.mean())
+        out["steady"], out["steady_detail"] = _steady(parts, flow)
+        gdot = 2.0 * out["die_velocity"] / g.die_width
+        eta = case.lubrication.viscosity
+        out["die_shear_rate"] = gdot
+        out["stokes_number"] = plan.density * abs(gdot) / eta
+        out["reduced_shear_rate"] = abs(gdot) / math.sqrt(case.contact.stiffness / plan.density)
+        p_die = out["pressure_drop_die"]
+        out["viscous_number"] = eta * abs(gdot) / p_die if p_die and p_die > 0 else math.nan
+        if case.drive.kind == "ram":
+            out["ram_pressure"] = float(np.mean([r["ram_pressure"] for r in win]))
+            out["ram_force"] = float(np.mean([r["ram_force"] for r in win]))
+            out["ram_velocity"] = case.drive.ram_velocity
+        else:
+            out["drive_force"] = float(np.mean([r["drive_force"] for r in win]))
+        out.update({"n_particles": int(rows[-1]["particles"]), "steps": steps,
+                    "time_step": plan.dt, "density": plan.density, "duration": rows[-1]["time"],
+                    "characteristic_rate_estimate": characteristic_rate(case),
+                    "hydrodynamic_split": self.has_hydro,
+                    "lubrication_model": case.lubrication.model, "h_min": case.lubrication.h_min})
+        return out
+
+
+def _steady(particles: np.ndarray, flow: np.ndarray):
+    """Stationarity of particle count and flow rate over the averaging window.
+
+    The window's two halves must agree: particle counts within 2%, flow rates
+    within 10% (flow is noisy: whole particles leave).
+    """
+    if len(particles) < 4:
+        return False, "window too short"
+    h = len(particles) // 2
+    dp = abs(particles[h:].mean() - particles[:h].mean()) / max(1.0, particles.mean())
+    f1, f2 = flow[:h].mean(), flow[h:].mean()
+    df = abs(f2 - f1) / max(abs(flow.mean()), 1e-300)
+    return bool(dp < 0.02 and df < 0.10), f"particles {dp:.3f}, flow rate {df:.3f} (relative change between halves)"
+
+
+def run(case: ExtrusionCase, out_dir: Path, quiet: bool = False) -> dict:
+    """Run an extrusion case, writing its outputs into ``out_dir``."""
+    r = ExtrusionRun(case, out_dir, quiet=quiet)
+    try:
+        return r.execute()
+    finally:
+        if getattr(r, "eng", None) is not None:
+            r.eng.close()
