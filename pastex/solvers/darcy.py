@@ -30,7 +30,7 @@ time. Second order in p on orthogonal (rectangular, smoothly graded) meshes.
 Linear algebra: the matrix is assembled directly from the FiPy mesh geometry
 into a fixed CSR pattern (no Python loop over cells or faces). It is
 symmetric positive definite and solved by conjugate gradients preconditioned
-with the factorisation (SuperLU, up to 2e5 cells) or the algebraic multigrid
+with the factorisation (SuperLU, up to 4e5 cells) or the algebraic multigrid
 hierarchy (pyamg Ruge-Stuben, above) of an *earlier* matrix: while k
 changes slowly from call to call the old preconditioner stays good, and it is
 rebuilt when the extra iterations it has cost since its construction exceed
@@ -61,10 +61,11 @@ RAM = "ram"
 
 # Up to this many unknowns a sparse LU factorisation of an earlier matrix is
 # the preconditioner (exact while k is unchanged, ~7 CG iterations after a
-# 5% change of k); above it AMG, whose setup and memory grow linearly while
-# LU's grow as N^1.5 and N log N. At 1e5 cells LU still wins per call
-# (benchmarks/darcy_speed.py, docs/darcy.md).
-_LU_MAX_CELLS = 200000
+# 5% change of k); above it AMG. Measured per call, LU-PCG beats AMG-PCG at
+# 1e4, 1e5 and 3e5 cells (441 vs 555 ms at 3e5), but its factors grow as
+# N log N (69 MB at 1e5, 248 MB at 3e5 cells) and its factorisation as
+# N^1.5: the switch bounds memory (docs/darcy.md).
+_LU_MAX_CELLS = 400000
 
 
 class PermeabilityClampWarning(UserWarning):
@@ -186,7 +187,7 @@ class DarcySolver:
     initial_pressure : float or array, optional
         p at t = 0 [pressure], used by the first time step when S > 0.
     linear_solver : {"auto", "direct", "amg", "fipy"}, optional
-        "auto": LU-preconditioned CG up to 2e5 cells, AMG above;
+        "auto": LU-preconditioned CG up to 4e5 cells, AMG above;
         "fipy": FiPy's terms and default solver (reference, slower).
     rtol : float, optional
         Relative residual of the iterative solve, ||b - A p|| / ||b||.
