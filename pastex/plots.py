@@ -477,7 +477,7 @@ def _figsize(bounds, rows, width=10.0):
     return (width, rows * (panel + 0.9) + 0.4)
 
 
-def _robust_limits(values, lo=1.0, hi=99.0):
+def _robust_limits(values, lo=0.5, hi=99.5):
     """Colour limits from percentiles, so a few wild cells (the driven inlet box)
     do not wash out the map."""
     finite = values[np.isfinite(values)]
@@ -503,7 +503,7 @@ def cell_map(ax, fields: CellFields, values, cmap="viridis", limits=None, label=
     cmap : str
         Colour map name.
     limits : (float, float), optional
-        Colour limits; default: 1st and 99th percentiles.
+        Colour limits; default: the 0.5th and 99.5th percentiles.
     label : str
         Colour-bar label (with units).
 
@@ -521,7 +521,8 @@ def cell_map(ax, fields: CellFields, values, cmap="viridis", limits=None, label=
                           edgecolors="face", linewidths=0.2)
     coll.set_clim(vmin, vmax)
     ax.add_collection(coll)
-    ax.add_collection(LineCollection(fields.outline(), colors="k", linewidths=1.2))
+    # the outline above the streamlines that may follow the walls
+    ax.add_collection(LineCollection(fields.outline(), colors="k", linewidths=1.2, zorder=4))
     xmin, xmax, ymin, ymax = fields.bounds()
     pad = 0.02 * (xmax - xmin)
     ax.set_xlim(xmin - pad, xmax + pad)
@@ -640,8 +641,12 @@ def velocity_map(fields: CellFields, summary: dict, path, frame=None) -> Path:
              limits=(0.0, _robust_limits(speed, 0.0, 99.5)[1]), label="speed |v| [d/\u03c4]")
     x, y, u, v = velocity_on_grid(fields)
     if np.any(~u.mask):
-        ax.streamplot(x, y, u, v, color="w", linewidth=0.7, density=(2.0, 1.0),
-                      arrowsize=0.7, broken_streamlines=True)
+        # thin lines where the paste barely moves (static zones), so noise there
+        # does not look like flow
+        grid_speed = np.ma.filled(np.hypot(u, v), 0.0)
+        top = grid_speed.max() or 1.0
+        ax.streamplot(x, y, u, v, color="w", linewidth=0.25 + 1.0 * grid_speed / top,
+                      density=(2.0, 1.0), arrowsize=0.7, broken_streamlines=True)
     parts = [_frame_title(summary, fields, frame)]
     for key, name in (("barrel_velocity", "V_barrel"), ("die_velocity", "V_die")):
         text = _fmt(summary, key, "d/\u03c4")
@@ -656,7 +661,7 @@ def stress_maps(fields: CellFields, summary: dict, path, frame=None) -> Path:
     """Mean normal stress P = -tr(sigma)/3 and axial stress -sigma_xx maps (seed fig. 6.9a).
 
     Either panel is left out if its field is missing; colour limits are the
-    1st-99th percentiles (arrows on the colour bar mark values beyond).
+    0.5th-99.5th percentiles (arrows on the colour bar mark values beyond).
 
     Parameters
     ----------
@@ -785,8 +790,8 @@ def profile_plot(profiles: dict, summary: dict, path) -> Path:
                                        ("entry", "entry"), ("die", "die land"))]
             text = "\n".join(f"\u0394P {name} = {val}" for name, val in drops if val)
             if text:
-                ax.text(0.99, 0.97, text + " [kn/d]", transform=ax.transAxes, ha="right",
-                        va="top", fontsize=8,
+                ax.text(0.99, 0.97, "pressure drops [kn/d]\n" + text, transform=ax.transAxes,
+                        ha="right", va="top", fontsize=8,
                         bbox={"boxstyle": "round", "fc": "w", "ec": "0.7"})
             ax.legend(fontsize=8, loc="lower left")
         elif row == "velocity_x":
@@ -803,9 +808,10 @@ def profile_plot(profiles: dict, summary: dict, path) -> Path:
             ax.plot(x, profiles["volume_fraction"], "-", lw=1.2, color="C4")
             ax.set_ylabel("\u03c6 [-]")
     axes[-1].set_xlabel("x [d] (flow direction)")
-    band = _fmt(summary, "die_width", "d")
-    axes[0].set_title("centreline profiles" + (f" (means over |y| < {band}/2)" if band else ""),
-                      fontsize=10)
+    width = summary.get("die_width")
+    band = (f" (means over |y| < W/2 = {0.5 * width:.3g} d)"
+            if isinstance(width, (int, float)) else "")
+    axes[0].set_title("centreline profiles" + band, fontsize=10)
     fig.tight_layout(rect=(0, 0.02, 1, 1))
     return _save(fig, path)
 
