@@ -40,6 +40,19 @@ def test_volume_balance_incompressible(linear_solver, cell_size):
     assert solver.boundary_flow("walls") == 0.0
 
 
+def test_volume_balance_with_a_reused_preconditioner():
+    # After the first call phi changes: CG with the old factorisation.
+    solver = die_solver(0.25)
+    for call in range(4):
+        phi, source = smooth_fields(solver, shift=0.1 * call)
+        solver.solve(phi, source)
+        named = sum(solver.boundary_flow(n)
+                    for n in ("inlet", "outlet", "walls"))
+        produced = np.sum(source * solver.cell_volumes)
+        assert abs(named - produced) <= 1e-10 * abs(produced)
+    assert solver.stats["iterations"] > 0 and solver.stats["rebuilds"] == 1
+
+
 def test_volume_balance_compressible_with_slope():
     solver = die_solver(storage=0.02, initial_pressure=1.0)
     phi, source = smooth_fields(solver)
