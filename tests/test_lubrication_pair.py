@@ -166,7 +166,10 @@ MOTIONS = ("approach", "separate", "slide", "rotate", "roll", "combined")
 GAPS = (0.0005, 0.002, 0.01, 0.03, 0.049)    # [d_ij]: below h_min, then inside
 
 
-@pytest.mark.parametrize("kind", ["full", "simple"])
+KINDS = ("full", "simple", "jeffrey")
+
+
+@pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("beta", [1.0, 1.5])
 @pytest.mark.parametrize("gap", GAPS)
 @pytest.mark.parametrize("motion", MOTIONS)
@@ -182,7 +185,7 @@ def test_lubrication_matches_reference(kind, beta, gap, motion):
     assert np.max(np.abs(out["f"][0] + out["f"][1])) <= 1e-14 * np.max(np.abs(out["f"]))
 
 
-@pytest.mark.parametrize("kind", ["full", "simple"])
+@pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("gap", [0.0005, 0.02, 0.049, 0.0501])
 def test_radii_within_one_type(kind, gap):
     """Radii that differ from the type's largest use the per-pair path."""
@@ -197,7 +200,7 @@ def test_radii_within_one_type(kind, gap):
 
 
 @pytest.mark.parametrize("beta", [1.0, 1.5])
-@pytest.mark.parametrize("kind", ["full", "simple"])
+@pytest.mark.parametrize("kind", KINDS)
 def test_no_force_beyond_h_max(beta, kind):
     a, x, v, w = configuration(beta, 0.051, "combined")
     out = run_pair(a, x, v, w, kind)
@@ -224,7 +227,7 @@ def test_below_h_min_is_clamped():
     np.testing.assert_allclose(forces[2], forces[0], rtol=1e-12)
 
 
-@pytest.mark.parametrize("kind", ["full", "simple"])
+@pytest.mark.parametrize("kind", KINDS)
 def test_independent_of_pair_order_unequal_radii(kind):
     """The force on each sphere does not depend on which one LAMMPS calls i."""
     a, x, v, w = configuration(1.5, 0.004, "combined")
@@ -293,6 +296,80 @@ def test_reference_symmetry_of_resistances():
     beta = a_j / a_i
     log_term = a_i * 4 * beta * (2 + beta + 2 * beta**2) / (15 * (1 + beta) ** 3) * np.log(1 / xi)
     np.testing.assert_allclose(simple.shear, log_term, rtol=1e-13)
+
+
+def resistance_matrix(a_i, a_j, gap, kind):
+    """12 x 12 matrix M with (F_i, T_i, F_j, T_j) = M (v_i, w_i, v_j, w_j).
+
+    From the reference, which is linear in the velocities; n = z, the gap
+    is in units of (a_i + a_j)/2 (that is, it is xi).
+    """
+    n = np.array([0.0, 0.0, 1.0])
+    r = a_i + a_j + 0.5 * gap * (a_i + a_j)
+    x_i, x_j = r * n, np.zeros(3)
+    m = np.zeros((12, 12))
+    for k in range(12):
+        u = np.zeros(12)
+        u[k] = 1.0
+        f_i, t_i, t_j = ref.lubrication_forces(x_i, x_j, u[0:3], u[6:9], u[3:6], u[9:12],
+                                               a_i, a_j, 1.0, 1e-12, 0.5, kind)
+        m[:, k] = np.concatenate([f_i[0], t_i[0], -f_i[0], t_j[0]])
+    return m
+
+
+def log_coefficient(a_i, a_j, kind):
+    """d M / d ln(1/xi) near contact [per ln(1/xi)]."""
+    xi_1, xi_2 = 1e-6, 1e-7
+    return (resistance_matrix(a_i, a_j, xi_2, kind)
+            - resistance_matrix(a_i, a_j, xi_1, kind)) / np.log(xi_1 / xi_2)
+
+
+@pytest.mark.parametrize("beta", [1.0, 1.5, 3.0])
+def test_jeffrey_model_reproduces_jeffrey_onishi_log_terms(beta):
+    """The ln(1/xi) terms of the jeffrey model are Jeffrey & Onishi's (1984).
+
+    Tangential motion along x, rotation about y (n = z). Per ln(1/xi):
+    F_i from v_i: -6 pi a_i g2(Y^A_11); F_i from w_i: 4 pi a_i^2 |g2(Y^B_11)|;
+    T_i from w_i: -8 pi a_i^3 g2(Y^C_11); T_i from w_j: -pi (a_i + a_j)^3 g4(Y^C_12),
+    with g2(Y^A) = 4b(2+b+2b^2)/(15(1+b)^3), g2(Y^B) = -b(4+b)/(5(1+b)^2),
+    g2(Y^C_11) = 2b/(5(1+b)), g4(Y^C_12) = 4b^2/(5(1+b)^4) (eta = 1).
+    The matrix is symmetric (reciprocal theorem).
+    """
+    a_i, a_j, b = 1.0, beta, beta
+    m = log_coefficient(a_i, a_j, "jeffrey")
+    g2a = 4 * b * (2 + b + 2 * b**2) / (15 * (1 + b) ** 3)
+    g2b = b * (4 + b) / (5 * (1 + b) ** 2)
+    g2c = 2 * b / (5 * (1 + b))
+    g4c = 4 * b**2 / (5 * (1 + b) ** 4)
+    vx_i, wy_i, wy_j, fx_i, ty_i = 0, 4, 10, 0, 4
+    assert m[fx_i, vx_i] == pytest.approx(-6 * np.pi * a_i * g2a, rel=1e-4)
+    assert abs(m[fx_i, wy_i]) == pytest.approx(4 * np.pi * a_i**2 * g2b, rel=1e-4)
+    assert m[ty_i, wy_i] == pytest.approx(-8 * np.pi * a_i**3 * g2c, rel=1e-4)
+    assert m[ty_i, wy_j] == pytest.approx(-np.pi * (a_i + a_j) ** 3 * g4c, rel=1e-4)
+    full = resistance_matrix(a_i, a_j, 1e-3, "jeffrey")
+    np.testing.assert_allclose(full, full.T, atol=1e-12 * np.max(np.abs(full)))
+
+
+def test_seed_pump_overestimates_rotation_and_breaks_reciprocity():
+    """The seed's (and LAMMPS's) pump, kept as ``full``: measured deviations.
+
+    Equal spheres: the self-rotation log term is 2.0 pi a^3 against Jeffrey &
+    Onishi's 1.6 pi a^3 (counter-rotation, the pump mode: 2.0 against 1.2);
+    unequal spheres: the resistance matrix is not symmetric.
+    """
+    m = log_coefficient(1.0, 1.0, "full")
+    assert m[4, 4] == pytest.approx(-2.0 * np.pi, rel=1e-4)
+    assert m[4, 4] - m[4, 10] == pytest.approx(-2.0 * np.pi, rel=1e-4)
+    jo = log_coefficient(1.0, 1.0, "jeffrey")
+    assert jo[4, 4] == pytest.approx(-1.6 * np.pi, rel=1e-4)
+    assert jo[4, 4] - jo[4, 10] == pytest.approx(-1.2 * np.pi, rel=1e-4)
+    # translation and squeeze are the same in both
+    np.testing.assert_allclose(m[:3, :3], jo[:3, :3], rtol=1e-12)
+    unequal = resistance_matrix(1.0, 1.5, 1e-3, "full")
+    asym = np.max(np.abs(unequal - unequal.T)) / np.max(np.abs(unequal))
+    assert asym > 1e-3
+    equal = resistance_matrix(1.0, 1.0, 1e-3, "full")
+    np.testing.assert_allclose(equal, equal.T, atol=1e-12 * np.max(np.abs(equal)))
 
 
 # ---------------------------------------------------------------- contacts

@@ -16,6 +16,9 @@ Lubrication (0 < h < h_max d_ij, with h_eff = max(h, h_min d_ij)):
 ``simple``
     The chapter-2 variant (seed eq. 2.2): squeeze 1/h plus tangential log
     term, pastex plugin pair style.
+``jeffrey``
+    ``full`` with the rotational couplings made to match Jeffrey & Onishi's
+    log terms (lever arms and a symmetric pump; docs/lubrication.md).
 ``lammps_poly``
     LAMMPS's own ``lubricate/poly`` (flaglog = 1), for comparison only: its
     forces are not equal and opposite for unequal radii.
@@ -27,7 +30,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-LUBRICATION_KINDS = ("full", "simple", "lammps_poly", "none")
+LUBRICATION_KINDS = ("full", "simple", "jeffrey", "lammps_poly", "none")
 
 #: name of the pastex plugin pair style
 PLUGIN_PAIR_STYLE = "lubricate/pastex"
@@ -81,7 +84,7 @@ class LubricationModel:
     h_max : float
         Outer cutoff h_max in units of d_ij [-].
     kind : str
-        One of ``full``, ``simple``, ``lammps_poly``, ``none``.
+        One of ``full``, ``simple``, ``jeffrey``, ``lammps_poly``, ``none``.
     """
 
     viscosity: float
@@ -147,7 +150,7 @@ def pair_commands(contact: ContactModel, lubrication: LubricationModel,
             wall_pair = (ti in wall_types) != (tj in wall_types)
             mu = mu_w if wall_pair else contact.friction
             cmds.append(f"pair_coeff {ti} {tj} {prefix}{contact.granular_coeff(mu)}")
-    if kind in ("full", "simple"):
+    if kind in ("full", "simple", "jeffrey"):
         cmds.append(f"pair_coeff * * {PLUGIN_PAIR_STYLE}")
     elif kind == "lammps_poly":
         for a, ti in enumerate(types):

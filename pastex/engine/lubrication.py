@@ -18,7 +18,9 @@ Conventions, for a pair (i, j) (docs/lubrication.md has the derivation):
 * Lubrication acts for ``h < h_max d_ij`` with ``h_eff = max(h, h_min d_ij)``
   (seed eq. 3.10), in the symmetric gap ``xi = 2 h_eff / (a_i + a_j)``.
 * ``dv = v_i - v_j + w_i x (-a_i n) - w_j x (a_j n)``: the velocity of i's
-  surface relative to j's at the point of closest approach.
+  surface relative to j's at the point of closest approach (``jeffrey``
+  uses lever arms alpha_i, alpha_j instead of a_i, a_j, here and in the
+  torques).
 * ``F_i = -6 pi eta [A_sq (dv.n) n + A_sh (dv - (dv.n) n)]``, ``F_j = -F_i``;
   ``T_i = (-a_i n) x F_i - 8 pi eta A_pu,i (w_i - w_j)_t``,
   ``T_j = (a_j n) x F_j - 8 pi eta A_pu,j (w_j - w_i)_t``,
@@ -35,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 #: lubrication models of the plugin
-MODELS = ("full", "simple")
+MODELS = ("full", "simple", "jeffrey")
 
 
 @dataclass(frozen=True)
@@ -51,6 +53,9 @@ class Resistances:
     pump_i, pump_j : ndarray
         A_pu of particle i and of particle j [length^3]; the pump torque on i
         is ``-8 pi eta A_pu,i (w_i - w_j)_t``. Zero for ``simple``.
+    lever_i, lever_j : ndarray
+        Distances from the centres of i and j at which the tangential force
+        acts [length]: the radii, except for ``jeffrey``.
     active : ndarray of bool
         Whether the pair is within the outer cutoff ``h < h_max d_ij``;
         the resistances are zero where it is not.
@@ -60,6 +65,8 @@ class Resistances:
     shear: np.ndarray
     pump_i: np.ndarray
     pump_j: np.ndarray
+    lever_i: np.ndarray
+    lever_j: np.ndarray
     active: np.ndarray
 
 
@@ -120,6 +127,29 @@ def _pump(a_i, beta, xi, log_inv):
                      / (500.0 * b1**2) * xi * log_inv)
 
 
+def _lever(a_i, beta):
+    """Lever arm of the tangential force from i's centre (``jeffrey``) [length].
+
+    Chosen so that the force on i from its own spin, ``6 pi eta A_sh alpha_i``
+    per ln(1/xi), equals Jeffrey & Onishi's ``4 pi eta a_i^2 |Y^B_11|``:
+    ``alpha_i = (2/3) a_i g2(Y^B_11) / g2(Y^A_11)``. ``alpha_i + alpha_j =
+    a_i + a_j`` follows.
+    """
+    b = beta
+    return 0.5 * a_i * (4.0 + b) * (1.0 + b) / (2.0 + b + 2.0 * b**2)
+
+
+def _pump_jeffrey(a_i, beta, log_inv):
+    """Symmetric pump resistance (``jeffrey``) [length^3].
+
+    ``8 A_pu = 8 a_i^3 g2(Y^C_11) - 6 A_sh alpha_i^2`` per ln(1/xi): what the
+    self-rotation torque lacks after the tangential force; the same value
+    makes the cross term match Y^C_12, and it is symmetric in the radii.
+    """
+    b = beta
+    return 0.75 * a_i**3 * b**3 / ((1.0 + b) * (2.0 + b + 2.0 * b**2)) * log_inv
+
+
 def resistances(a_i, a_j, h, h_min: float, h_max: float, kind: str = "full") -> Resistances:
     """Lubrication resistances of pairs of spheres.
 
@@ -131,10 +161,15 @@ def resistances(a_i, a_j, h, h_min: float, h_max: float, kind: str = "full") -> 
         Surface gap ``r - a_i - a_j`` [length].
     h_min, h_max : float
         Inner and outer cutoffs in units of d_ij [-].
-    kind : {'full', 'simple'}
+    kind : {'full', 'simple', 'jeffrey'}
         ``full``: seed eq. 3.9 in xi. ``simple``: seed eq. 2.2,
         ``A_sq = d_ij^2 / (4 h_eff)``,
         ``A_sh = (2 d_ij/15)(1 + d_ij/(d_i+d_j) + ((d_i-d_j)/(d_i+d_j))^2) ln(1/xi)``.
+        ``jeffrey``: A_sq, A_sh of ``full``, lever arms
+        ``alpha_i = (a_i/2)(4 + b)(1 + b)/(2 + b + 2 b^2)`` and the symmetric
+        pump ``A_pu = (3/4) a_i^3 b^3 / ((1 + b)(2 + b + 2 b^2)) ln(1/xi)``,
+        which reproduce the ln(1/xi) terms of Jeffrey & Onishi's Y^A, Y^B
+        and Y^C (see docs/lubrication.md).
 
     Returns
     -------
@@ -151,10 +186,17 @@ def resistances(a_i, a_j, h, h_min: float, h_max: float, kind: str = "full") -> 
     xi = 2.0 * h_eff / (a_i + a_j)
     log_inv = np.log(1.0 / xi)
     beta = a_j / a_i
+    lever_i, lever_j = a_i.copy(), a_j.copy()
     if kind == "full":
         squeeze, shear = _full(a_i, beta, xi, log_inv)
         pump_i = _pump(a_i, beta, xi, log_inv)
         pump_j = _pump(a_j, 1.0 / beta, xi, log_inv)
+    elif kind == "jeffrey":
+        squeeze, shear = _full(a_i, beta, xi, log_inv)
+        lever_i = _lever(a_i, beta)
+        lever_j = _lever(a_j, 1.0 / beta)
+        pump_i = _pump_jeffrey(a_i, beta, log_inv)
+        pump_j = pump_i.copy()
     else:
         # seed eq. 2.2: (3 pi eta d_ij^2 / 2)/h = 6 pi eta (d_ij^2/4)/h and
         # (4 pi eta d_ij / 5)(...) = 6 pi eta (2 d_ij / 15)(...)
@@ -164,7 +206,8 @@ def resistances(a_i, a_j, h, h_min: float, h_max: float, kind: str = "full") -> 
         pump_i = np.zeros_like(squeeze)
         pump_j = np.zeros_like(squeeze)
     zero = np.where(active, 1.0, 0.0)
-    return Resistances(squeeze * zero, shear * zero, pump_i * zero, pump_j * zero, active)
+    return Resistances(squeeze * zero, shear * zero, pump_i * zero, pump_j * zero,
+                       lever_i, lever_j, active)
 
 
 def squeeze_resistance(d_i, d_j, h, h_min: float, kind: str = "full",
@@ -182,8 +225,8 @@ def squeeze_resistance(d_i, d_j, h, h_min: float, kind: str = "full",
         Surface gap [length]; values below ``h_min d_ij`` are raised to it.
     h_min : float
         Inner cutoff in units of d_ij [-].
-    kind : {'full', 'simple'}
-        Lubrication model.
+    kind : {'full', 'simple', 'jeffrey'}
+        Lubrication model (``jeffrey`` has the squeeze of ``full``).
     viscosity : float
         Fluid viscosity eta_f [force time / length^2].
 
@@ -220,7 +263,7 @@ def lubrication_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, viscosity: float,
         eta_f [force time / length^2].
     h_min, h_max : float
         Cutoffs in units of d_ij [-].
-    kind : {'full', 'simple'}
+    kind : {'full', 'simple', 'jeffrey'}
 
     Returns
     -------
@@ -237,17 +280,18 @@ def lubrication_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, viscosity: float,
     n = rij / r[:, None]
     h = r - a_i - a_j
     res = resistances(a_i, a_j, h, h_min, h_max, kind)
-    dv = (v_i - v_j + np.cross(w_i, -a_i[:, None] * n)
-          - np.cross(w_j, a_j[:, None] * n))
+    lev_i = res.lever_i[:, None]
+    lev_j = res.lever_j[:, None]
+    dv = (v_i - v_j + np.cross(w_i, -lev_i * n) - np.cross(w_j, lev_j * n))
     dv_n = np.sum(dv * n, axis=1)
     dv_t = dv - dv_n[:, None] * n
     force_i = -6.0 * np.pi * viscosity * (res.squeeze[:, None] * dv_n[:, None] * n
                                           + res.shear[:, None] * dv_t)
     dw = w_i - w_j
     dw_t = dw - np.sum(dw * n, axis=1)[:, None] * n
-    torque_i = (np.cross(-a_i[:, None] * n, force_i)
+    torque_i = (np.cross(-lev_i * n, force_i)
                 - 8.0 * np.pi * viscosity * res.pump_i[:, None] * dw_t)
-    torque_j = (np.cross(a_j[:, None] * n, -force_i)
+    torque_j = (np.cross(lev_j * n, -force_i)
                 + 8.0 * np.pi * viscosity * res.pump_j[:, None] * dw_t)
     return force_i, torque_i, torque_j
 

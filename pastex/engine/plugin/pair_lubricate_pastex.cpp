@@ -1,7 +1,7 @@
 /* ----------------------------------------------------------------------
    pastex: pairwise lubrication between unequal spheres, a LAMMPS plugin.
 
-   pair_style lubricate/pastex eta_f h_min h_max full|simple
+   pair_style lubricate/pastex eta_f h_min h_max full|simple|jeffrey
    pair_coeff I J [cutoff]
 
    For each pair (i, j) with n = (x_i - x_j)/r, gap h = r - a_i - a_j,
@@ -26,6 +26,13 @@
      A_sq = d_ij^2 / (4 h_eff)
      A_sh = (2 d_ij / 15)(1 + d_ij/(d_i+d_j) + ((d_i-d_j)/(d_i+d_j))^2) ln(1/xi)
      no pump term.
+   jeffrey: A_sq and A_sh of full; the tangential terms use lever arms
+     alpha_i = a_i (4 + b)(1 + b) / (2 (2 + b + 2 b^2)) instead of a_i
+     (in dv and in the torques), and a symmetric pump
+     A_pu = (3/4) a_i^3 b^3 / ((1 + b)(2 + b + 2 b^2)) ln(1/xi):
+     this reproduces Jeffrey & Onishi's ln(1/xi) terms of Y^A, Y^B and Y^C
+     exactly and gives a symmetric (reciprocal) resistance matrix; for
+     equal spheres only the pump differs from full (3/40 a^3 vs 1/8 a^3).
 
    The derivation, units and the differences from the seed's printed
    formulas are in docs/lubrication.md of pastex.
@@ -104,7 +111,7 @@ void PairLubricatePastex::allocate()
 }
 
 /* ----------------------------------------------------------------------
-   pair_style lubricate/pastex eta_f h_min h_max full|simple
+   pair_style lubricate/pastex eta_f h_min h_max full|simple|jeffrey
 ------------------------------------------------------------------------- */
 
 void PairLubricatePastex::settings(int narg, char **arg)
@@ -112,7 +119,7 @@ void PairLubricatePastex::settings(int narg, char **arg)
   if (narg != 4)
     error->all(FLERR,
                "Illegal pair_style lubricate/pastex command: "
-               "expected eta_f h_min h_max full|simple");
+               "expected eta_f h_min h_max full|simple|jeffrey");
   eta = utils::numeric(FLERR, arg[0], false, lmp);
   hmin = utils::numeric(FLERR, arg[1], false, lmp);
   hmax = utils::numeric(FLERR, arg[2], false, lmp);
@@ -120,8 +127,11 @@ void PairLubricatePastex::settings(int narg, char **arg)
     model = FULL;
   else if (strcmp(arg[3], "simple") == 0)
     model = SIMPLE;
+  else if (strcmp(arg[3], "jeffrey") == 0)
+    model = JEFFREY;
   else
-    error->all(FLERR, "Pair lubricate/pastex model must be 'full' or 'simple', not '{}'", arg[3]);
+    error->all(FLERR, "Pair lubricate/pastex model must be 'full', 'simple' or 'jeffrey', not '{}'",
+               arg[3]);
   if (eta <= 0.0) error->all(FLERR, "Pair lubricate/pastex: eta_f must be > 0");
   if (hmin <= 0.0) error->all(FLERR, "Pair lubricate/pastex: h_min must be > 0");
   if (hmax <= hmin) error->all(FLERR, "Pair lubricate/pastex: h_max must be > h_min");
@@ -238,7 +248,10 @@ void PairLubricatePastex::pair_coeffs(double ri, double rj, int model, double hm
   c.dij = 2.0 * p / s;
   c.rout2 = (s + hmax * c.dij) * (s + hmax * c.dij);
   c.inv_radsum2 = 2.0 / s;
-  if (model == FULL) {
+  // the force acts where the surfaces are closest: lever arms a_i, a_j
+  c.lev_i = ri;
+  c.lev_j = rj;
+  if (model == FULL || model == JEFFREY) {
     // seed eq. 3.9a, Jeffrey & Onishi (1984) X^A_11 near-field form
     c.sq0 = p * p / s2;
     c.sq1 = p * (s2 + 5.0 * p) * is3 / 5.0;
@@ -255,7 +268,21 @@ void PairLubricatePastex::pair_coeffs(double ri, double rj, int model, double hm
     c.pui2 = ri * ri * (32.0 * ri3 - 33.0 * ri * ri * rj + 83.0 * ri * rj * rj + 43.0 * rj3) / (500.0 * s2);
     c.puj1 = rj3 * ri * (4.0 * rj + ri) / (10.0 * s2);
     c.puj2 = rj * rj * (32.0 * rj3 - 33.0 * rj * rj * ri + 83.0 * rj * ri * ri + 43.0 * ri3) / (500.0 * s2);
-  } else {
+  }
+  if (model == JEFFREY) {
+    // Jeffrey & Onishi (1984) log singularities of Y^B_11, Y^C_11, Y^C_12
+    // reproduced exactly (docs/lubrication.md): the tangential force acts
+    // at lever arms alpha_i = a_i (4 a_i + a_j) s / (2 (2 s^2 - 3 p)) from
+    // each centre (alpha_i + alpha_j = s, so rigid rotation of the pair stays
+    // force free; alpha = a for equal spheres), and the pump is symmetric,
+    // A_pu = (3/4) p^3 / (s (2 s^2 - 3 p)) ln(1/xi), which keeps the
+    // resistance matrix symmetric (Lorentz reciprocity)
+    const double q = 2.0 * s2 - 3.0 * p;
+    c.lev_i = ri * (4.0 * ri + rj) * s / (2.0 * q);
+    c.lev_j = rj * (4.0 * rj + ri) * s / (2.0 * q);
+    c.pui1 = c.puj1 = 0.75 * p * p * p / (s * q);
+    c.pui2 = c.puj2 = 0.0;
+  } else if (model == SIMPLE) {
     // seed eq. 2.2 with d = 2a: (3 pi eta d_ij^2/2)/h = 6 pi eta (d_ij^2/4)/h
     const double di = 2.0 * ri, dj = 2.0 * rj;
     const double q = (di - dj) / (di + dj);
@@ -293,7 +320,7 @@ void PairLubricatePastex::compute(int eflag, int vflag)
 
   const double six_pi_eta = 6.0 * PASTEX_PI * eta;
   const double eight_pi_eta = 8.0 * PASTEX_PI * eta;
-  const bool pump = (model == FULL);
+  const bool pump = (model != SIMPLE);
   Coeffs cpair;
 
   for (int ii = 0; ii < inum; ii++) {
@@ -362,9 +389,10 @@ void PairLubricatePastex::compute(int eflag, int vflag)
       // v_i + w_i x (-a_i n) - v_j - w_j x (a_j n) = v_i - v_j - (a_i w_i + a_j w_j) x n
       const double *const vj = v + 3 * j;
       const double *const wj = omega + 3 * j;
-      const double wsx = radi * wi0 + radj * wj[0];
-      const double wsy = radi * wi1 + radj * wj[1];
-      const double wsz = radi * wi2 + radj * wj[2];
+      const double levi = c->lev_i, levj = c->lev_j;
+      const double wsx = levi * wi0 + levj * wj[0];
+      const double wsy = levi * wi1 + levj * wj[1];
+      const double wsz = levi * wi2 + levj * wj[2];
       const double dvx = vi0 - vj[0] - (wsy * nz - wsz * ny);
       const double dvy = vi1 - vj[1] - (wsz * nx - wsx * nz);
       const double dvz = vi2 - vj[2] - (wsx * ny - wsy * nx);
@@ -385,9 +413,9 @@ void PairLubricatePastex::compute(int eflag, int vflag)
       fi0 += fx;
       fi1 += fy;
       fi2 += fz;
-      ti0 -= radi * tx;
-      ti1 -= radi * ty;
-      ti2 -= radi * tz;
+      ti0 -= levi * tx;
+      ti1 -= levi * ty;
+      ti2 -= levi * tz;
 
       double pwx = 0.0, pwy = 0.0, pwz = 0.0, pi_c = 0.0, pj_c = 0.0;
       if (pump) {
@@ -410,9 +438,9 @@ void PairLubricatePastex::compute(int eflag, int vflag)
         fj[0] -= fx;
         fj[1] -= fy;
         fj[2] -= fz;
-        tj[0] += pj_c * pwx - radj * tx;
-        tj[1] += pj_c * pwy - radj * ty;
-        tj[2] += pj_c * pwz - radj * tz;
+        tj[0] += pj_c * pwx - levj * tx;
+        tj[1] += pj_c * pwy - levj * ty;
+        tj[2] += pj_c * pwz - levj * tz;
       }
 
       if (evflag) ev_tally_xyz(i, j, nlocal, newton_pair, 0.0, 0.0, fx, fy, fz, delx, dely, delz);

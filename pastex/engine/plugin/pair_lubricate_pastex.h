@@ -1,7 +1,7 @@
 /* -*- c++ -*- ----------------------------------------------------------
    pastex: pairwise lubrication between unequal spheres, a LAMMPS plugin.
 
-   pair_style lubricate/pastex eta_f h_min h_max full|simple
+   pair_style lubricate/pastex eta_f h_min h_max full|simple|jeffrey
    pair_coeff I J [cutoff]
 
    h_min and h_max are in units of d_ij = d_i d_j / (d_i + d_j).
@@ -44,16 +44,18 @@ class PairLubricatePastex : public Pair {
     double inv_radsum2;  // 2 / (a_i + a_j): xi = h_eff * inv_radsum2 [1/length]
     double ri, rj;  // the radii these coefficients are for [length]
     double rout2;   // (a_i + a_j + h_max d_ij)^2, outer cutoff squared [length^2]
+    double lev_i;   // lever arm of the tangential force from i's centre [length]
+    double lev_j;   // lever arm from j's centre [length]
   };
   static void pair_coeffs(double radi, double radj, int model, double hmax, Coeffs &c);
 
  protected:
-  enum { FULL = 0, SIMPLE = 1 };
+  enum { FULL = 0, SIMPLE = 1, JEFFREY = 2 };
 
   double eta;     // fluid viscosity eta_f [force time / length^2]
   double hmin;    // inner cutoff, units of d_ij [-]
   double hmax;    // outer cutoff, units of d_ij [-]
-  int model;      // FULL or SIMPLE
+  int model;      // FULL, SIMPLE or JEFFREY
 
   double **cut_user;    // optional user cutoff per type pair [length], 0 = none
   double *maxrad;       // largest radius of each type at init [length]
