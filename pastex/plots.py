@@ -59,13 +59,14 @@ class PlotSkipped(UserWarning):
 # ---------------------------------------------------------------------------
 # reading
 
-def _pyplot():
-    import matplotlib
+def _subplots(nrows=1, ncols=1, **kwargs):
+    """A figure and its axes without pyplot: no global backend switch, no
+    display needed, nothing to close (the Agg canvas draws the PNG)."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    fig = Figure(figsize=kwargs.pop("figsize", None))
+    gridspec_kw = kwargs.pop("gridspec_kw", None)
+    return fig, fig.subplots(nrows, ncols, gridspec_kw=gridspec_kw, **kwargs)
 
 
 def read_summary(run_dir) -> dict:
@@ -296,7 +297,6 @@ def _save(fig, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=_DPI)
-    _pyplot().close(fig)
     return path
 
 
@@ -343,7 +343,8 @@ def _shear_axis(ts, summary):
     if rate is None:
         rate = float(np.nanmax(np.abs(ts.get("shear_rate", np.array([math.nan])))))
     if not (rate and np.isfinite(rate)):
-        raise InputError(f"{Path('summary.json')}: key 'shear_rate' is needed for a reversal plot")
+        raise InputError("summary.json: key 'shear_rate' (the forward rate) is needed to "
+                         "plot a reversal run")
     t = ts["time"]
     # the reversal happens where the last pre-reverse sample ends
     first_rev = int(np.flatnonzero(phase == "reverse")[0])
@@ -373,9 +374,8 @@ def rheometer_stress_plot(ts: dict, summary: dict, path) -> Path:
     -------
     Path
     """
-    plt = _pyplot()
     x, xlabel, starts = _shear_axis(ts, summary)
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 6.4), sharex=True)
+    fig, (ax1, ax2) = _subplots(2, 1, figsize=(7.0, 6.4), sharex=True)
     parts = (("contact", "C0", "contact"), ("hydrodynamic", "C1", "hydrodynamic"),
              ("kinetic", "C2", "kinetic"))
     for key, colour, label in parts:
@@ -432,12 +432,11 @@ def reversal_plot(ts: dict, summary: dict, path) -> Path:
     -------
     Path
     """
-    plt = _pyplot()
     rev = ts["phase"] == "reverse"
     if not np.any(rev):
         raise InputError("timeseries.csv has no 'reverse' rows for the reversal plot")
     g = ts["phase_strain"][rev]
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    fig, ax = _subplots(figsize=(6.4, 4.8))
     for key, colour, label in (("hydrodynamic", "C1", "hydrodynamic |\u03c3_h|"),
                                ("contact", "C0", "contact |\u03c3_c|")):
         steady = summary.get(f"{key}_shear_stress")
@@ -634,9 +633,8 @@ def velocity_map(fields: CellFields, summary: dict, path, frame=None) -> Path:
     -------
     Path
     """
-    plt = _pyplot()
     speed = fields.scalar("speed")
-    fig, ax = plt.subplots(figsize=_figsize(fields.bounds(), 1))
+    fig, ax = _subplots(figsize=_figsize(fields.bounds(), 1))
     cell_map(ax, fields, speed, cmap="viridis",
              limits=(0.0, _robust_limits(speed, 0.0, 99.5)[1]), label="speed |v| [d/\u03c4]")
     x, y, u, v = velocity_on_grid(fields)
@@ -678,12 +676,11 @@ def stress_maps(fields: CellFields, summary: dict, path, frame=None) -> Path:
     -------
     Path
     """
-    plt = _pyplot()
     panels = [(name, title, label) for name, title, label in
               (("pressure", "mean normal stress P = -tr(\u03c3)/3", "P [kn/d]"),
                ("axial_stress", "axial stress -\u03c3_xx", "-\u03c3_xx [kn/d]"))
               if fields.scalar(name) is not None]
-    fig, axes = plt.subplots(len(panels), 1, figsize=_figsize(fields.bounds(), len(panels)),
+    fig, axes = _subplots(len(panels), 1, figsize=_figsize(fields.bounds(), len(panels)),
                              squeeze=False)
     for ax, (name, title, label) in zip(axes[:, 0], panels):
         cell_map(ax, fields, fields.scalar(name), cmap="magma", label=label)
@@ -715,9 +712,8 @@ def volume_fraction_map(fields: CellFields, summary: dict, path, frame=None) -> 
     -------
     Path
     """
-    plt = _pyplot()
     phi = fields.scalar("volume_fraction")
-    fig, ax = plt.subplots(figsize=_figsize(fields.bounds(), 1))
+    fig, ax = _subplots(figsize=_figsize(fields.bounds(), 1))
     cell_map(ax, fields, phi, cmap="cividis", label="volume fraction \u03c6 [-]")
     parts = [_frame_title(summary, fields, frame)]
     for key, name in (("mean_volume_fraction", "mean \u03c6"),
@@ -764,14 +760,13 @@ def profile_plot(profiles: dict, summary: dict, path) -> Path:
     -------
     Path
     """
-    plt = _pyplot()
     x = profiles["x"]
     has = {k: k in profiles and profiles[k].dtype.kind == "f"
            for k in ("pressure", "axial_stress", "velocity_x", "volume_fraction")}
     rows = [r for r in ("stress", "velocity_x", "volume_fraction")
             if (r == "stress" and (has["pressure"] or has["axial_stress"])) or has.get(r)]
     heights = [2.0 if r == "stress" else 1.0 for r in rows]
-    fig, axes = plt.subplots(len(rows), 1, figsize=(8.0, 2.0 + 1.9 * sum(heights)), sharex=True,
+    fig, axes = _subplots(len(rows), 1, figsize=(8.0, 2.0 + 1.9 * sum(heights)), sharex=True,
                              gridspec_kw={"height_ratios": heights}, squeeze=False)
     axes = axes[:, 0]
     for ax, row in zip(axes, rows):
@@ -834,7 +829,6 @@ def timeseries_plot(ts: dict, summary: dict, path) -> Path:
     -------
     Path
     """
-    plt = _pyplot()
     ram = summary.get("drive") == "ram" and "ram_force" in ts
     force_key = "ram_force" if ram else "drive_force"
     candidates = (("particles", "particles [-]"), ("flow_rate", "flow rate [d\u00b3/\u03c4]"),
@@ -844,7 +838,7 @@ def timeseries_plot(ts: dict, summary: dict, path) -> Path:
     if not panels:
         raise InputError("timeseries.csv has none of the columns particles, flow_rate, "
                          "drive_force, ram_force, pressure_drop_total")
-    fig, axes = plt.subplots(len(panels), 1, figsize=(7.5, 1.2 + 1.7 * len(panels)),
+    fig, axes = _subplots(len(panels), 1, figsize=(7.5, 1.2 + 1.7 * len(panels)),
                              sharex=True, squeeze=False)
     t = ts["time"]
     for ax, (key, label) in zip(axes[:, 0], panels):
@@ -877,8 +871,7 @@ def ram_plot(ts: dict, summary: dict, path) -> Path:
     -------
     Path
     """
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, ax = _subplots(figsize=(6.4, 4.4))
     ax.plot(ts["ram_displacement"], ts["ram_pressure"], lw=1.2, color="C3")
     ax.set_xlabel("ram displacement [d]")
     ax.set_ylabel("ram pressure = ram force / ram area [kn/d]")
