@@ -594,3 +594,42 @@ def test_many_pairs_two_processes(tmp_path, newton):
     assert np.max(np.abs(one["torque"] - two["torque"])) < 1e-12 * scale
     np.testing.assert_allclose(one["pressure"], two["pressure"], rtol=1e-10,
                                atol=1e-13 * np.max(np.abs(one["pressure"])))
+
+
+@pytest.mark.parametrize("setting,message", [
+    ("comm_modify vel no", "comm_modify vel yes"),
+    ("pair_style lubricate/pastex 1.0 0.001 0.05 fast", "must be 'full', 'simple' or 'jeffrey'"),
+    ("pair_style lubricate/pastex 1.0 0.05 0.01 full", "h_max must be > h_min"),
+    ("pair_style lubricate/pastex -1.0 0.001 0.05 full", "eta_f must be > 0"),
+])
+def test_bad_setup_is_refused_with_a_message(setting, message):
+    lmp = new_lammps()
+    cmds = ["units lj", "atom_style sphere", "comm_modify vel yes",
+            "region box block -3 3 -3 3 -3 3", "create_box 1 box",
+            "create_atoms 1 single 0 0 0", "create_atoms 1 single 1.01 0 0",
+            *load_commands(), "pair_style lubricate/pastex 1.0 0.001 0.05 full",
+            "pair_coeff * *"]
+    if setting.startswith("pair_style"):
+        cmds[-2] = setting
+    else:
+        cmds.append(setting)
+    try:
+        with pytest.raises(Exception, match=message.replace("(", r"\(")):
+            for c in [*cmds, "run 0"]:
+                lmp.command(c)
+    finally:
+        lmp.close()
+
+
+def test_atom_style_without_spin_is_refused():
+    lmp = new_lammps()
+    try:
+        with pytest.raises(Exception, match="atom_style sphere"):
+            for c in ["units lj", "atom_style atomic", "comm_modify vel yes",
+                      "region box block -3 3 -3 3 -3 3", "create_box 1 box",
+                      "create_atoms 1 single 0 0 0", "mass 1 1.0", *load_commands(),
+                      "pair_style lubricate/pastex 1.0 0.001 0.05 full", "pair_coeff * *",
+                      "run 0"]:
+                lmp.command(c)
+    finally:
+        lmp.close()
