@@ -280,6 +280,9 @@ def test_missing_summary_exits_2(tmp_path, capsys):
     assert "summary.json" in err and "Traceback" not in err
     code, out, err = run_cli(["plot", str(tmp_path / "missing")], capsys)
     assert code == 2 and "does not exist" in err
+    rheometer = make_rheometer_run(tmp_path / "rheo")
+    code, out, err = run_cli(["plot", str(rheometer), "--frame", "0"], capsys)
+    assert code == 2 and "--frame" in err
 
 
 @pytest.mark.parametrize("damage, expected", [
