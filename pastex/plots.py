@@ -163,11 +163,16 @@ class CellFields:
     def n_cells(self) -> int:
         return sum(len(c) for c in self.cells)
 
-    def polygons(self):
-        """Vertex coordinates of every cell: an (n, k, 2) array, or a list if mixed."""
-        if len(self.cells) == 1:
-            return self.points[self.cells[0]]
-        return [poly for block in self.cells for poly in self.points[block]]
+    def polygons(self) -> np.ndarray:
+        """Vertex coordinates of every cell, (n, k, 2) [d].
+
+        With mixed blocks, cells with fewer vertices repeat their last one
+        (a triangle becomes a degenerate quad, drawn the same).
+        """
+        k = max(block.shape[1] for block in self.cells)
+        padded = [np.concatenate([b, np.repeat(b[:, -1:], k - b.shape[1], axis=1)], axis=1)
+                  for b in self.cells]
+        return self.points[np.concatenate(padded)]
 
     def triangles(self) -> np.ndarray:
         """Triangles splitting every cell (quad -> 2, fan from vertex 0), (m, 3) ints."""
@@ -183,10 +188,6 @@ class CellFields:
             out.extend([ids] * (block.shape[1] - 2))
             start += len(block)
         return np.concatenate(out)
-
-    def centres(self) -> np.ndarray:
-        """Vertex-mean cell centres, (n, 2) [d]."""
-        return np.concatenate([self.points[b].mean(axis=1) for b in self.cells])
 
     def outline(self) -> np.ndarray:
         """Boundary segments of the domain, (m, 2, 2) [d]."""
@@ -238,6 +239,11 @@ def read_cell_fields(path) -> CellFields:
         arrays = [np.asarray(blocks[i], float) for i in keep]
         data[name] = np.concatenate([a.reshape(len(a), -1) if a.ndim > 1 else a
                                      for a in arrays])
+    n_cells = sum(len(mesh.cells[i].data) for i in keep)
+    for name, values in data.items():
+        if len(values) != n_cells:
+            raise InputError(f"{path}: cell field {name!r} has {len(values)} values "
+                             f"for {n_cells} cells")
     time = math.nan
     for key in ("time", "TimeValue"):
         if key in mesh.field_data:

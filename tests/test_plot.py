@@ -312,3 +312,21 @@ def test_bad_input_names_the_problem(tmp_path, capsys, damage, expected):
     assert "Traceback" not in err
 
 
+
+
+def test_mixed_quad_and_triangle_cells():
+    """A quad and a triangle side by side: polygons, triangles and outline agree."""
+    from pastex.plots import CellFields
+
+    points = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [2, 0]], float)
+    fields = CellFields(points=points, cells=[np.array([[0, 1, 2, 3]]), np.array([[1, 4, 2]])],
+                        data={"pressure": np.array([1.0, 2.0])})
+    polys = fields.polygons()
+    assert polys.shape == (2, 4, 2)
+    np.testing.assert_array_equal(polys[1, 3], polys[1, 2])  # triangle padded
+    assert len(fields.triangles()) == 3
+    np.testing.assert_array_equal(fields.triangle_cell(), [0, 0, 1])
+    assert len(fields.outline()) == 5  # the shared edge 1-2 is interior
+    assert fields.bounds() == (0.0, 2.0, 0.0, 1.0)
+    np.testing.assert_array_equal(fields.scalar("pressure"), [1.0, 2.0])
+    assert fields.scalar("speed") is None
