@@ -86,8 +86,7 @@ def make_extrusion_run(path, drive="force", frames=2, profiles=True, line_block=
                          for k, a in data.items()}
         else:
             cells, cell_data = [("quad", quads)], {k: [a] for k, a in data.items()}
-        meshio.Mesh(mesh.points, cells, cell_data=cell_data,
-                    field_data={"time": np.array([t])}).write(path / "fields" / name)
+        meshio.Mesh(mesh.points, cells, cell_data=cell_data).write(path / "fields" / name)
 
     (path / "fields").mkdir()
     write("mean.vtu", 0.0)
