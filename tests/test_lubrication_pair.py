@@ -136,8 +136,10 @@ def configuration(beta, gap, motion, a0=0.5):
         v = [0.5 * T_HAT, -0.25 * B_HAT]
     elif motion == "rotate":
         w = [0.8 * T_HAT + 0.3 * N_HAT, -0.6 * B_HAT]
-    elif motion == "roll":            # counter-rotation: pump mode
-        w = [0.9 * B_HAT, 0.9 * B_HAT / beta]
+    elif motion == "roll":            # rolling without slip: the pump mode alone
+        w = [0.9 * B_HAT, -0.9 * B_HAT / beta]
+    elif motion == "corotate":        # same spin: surfaces shear past each other
+        w = [0.9 * B_HAT, 0.9 * B_HAT]
     elif motion == "combined":
         v = [np.array([0.31, -0.72, 0.15]), np.array([-0.4, 0.22, 0.5])]
         w = [np.array([0.6, 0.1, -0.9]), np.array([-0.3, 0.8, 0.25])]
@@ -155,14 +157,17 @@ def rel_err(got, want, scale=0.0):
 
 def check(out, f_ref, t_ref, a, rtol=RTOL):
     """Forces and torques of a LAMMPS run against the reference."""
-    err_f = rel_err(out["f"], f_ref)
-    err_t = rel_err(out["t"], t_ref, np.max(np.abs(f_ref)) * max(a))
+    # a pair's forces and torques share one scale (force = torque / radius):
+    # pure rolling has round-off forces and finite torques
+    scale_f = max(np.max(np.abs(f_ref)), np.max(np.abs(t_ref)) / max(a))
+    err_f = rel_err(out["f"], f_ref, scale_f)
+    err_t = rel_err(out["t"], t_ref, scale_f * max(a))
     assert err_f < rtol, f"force error {err_f:.3g}"
     assert err_t < rtol, f"torque error {err_t:.3g}"
     return err_f, err_t
 
 
-MOTIONS = ("approach", "separate", "slide", "rotate", "roll", "combined")
+MOTIONS = ("approach", "separate", "slide", "rotate", "roll", "corotate", "combined")
 GAPS = (0.0005, 0.002, 0.01, 0.03, 0.049)    # [d_ij]: below h_min, then inside
 
 
@@ -178,8 +183,13 @@ def test_lubrication_matches_reference(kind, beta, gap, motion):
     out = run_pair(a, x, v, w, kind)
     out["lmp"].close()
     f_ref, t_ref = reference(a, x, v, w, kind)
-    scale = max(np.max(np.abs(f_ref)), np.max(np.abs(t_ref)))
-    assert scale > 0.0
+    if kind == "simple" and motion == "roll":
+        # rolling without slip moves no surface past the other, and the
+        # simple model has no pump: nothing but round-off
+        assert np.max(np.abs(out["f"])) < 1e-12 and np.max(np.abs(out["t"])) < 1e-12
+        assert np.max(np.abs(f_ref)) < 1e-12 and np.max(np.abs(t_ref)) < 1e-12
+        return
+    assert max(np.max(np.abs(f_ref)), np.max(np.abs(t_ref))) > 1e-3
     check(out, f_ref, t_ref, a)
     # Newton's third law to round-off
     assert np.max(np.abs(out["f"][0] + out["f"][1])) <= 1e-14 * np.max(np.abs(out["f"]))
@@ -260,6 +270,41 @@ def test_lammps_lubricate_poly_is_not_antisymmetric():
     poly_eq["lmp"].close()
     asym_eq = np.linalg.norm(poly_eq["f"].sum(axis=0)) / np.linalg.norm(poly_eq["f"][0])
     assert asym_eq < 1e-12
+
+
+@pytest.mark.parametrize("motion", ["approach", "slide", "rotate", "roll", "corotate",
+                                    "combined"])
+def test_equal_spheres_full_against_lammps_lubricate_poly(motion):
+    """Equal radii: xi = h/a, and 'full' has LAMMPS's forces exactly.
+
+    The torques differ only by the pump: LAMMPS 22 Jul 2025 uses Kim &
+    Karrila's eq. 9.27, A_pu = a^3 [2b/(5(1+b)) ln(a/h) + 2(8+6b+33b^2)/
+    (125(1+b)^2) (h/a) ln(a/h)] (changed in 2016 from the form the seed
+    prints), on top of the contact-point torque of the tangential force.
+    """
+    a, x, v, w = configuration(1.0, 0.004, motion)
+    poly = run_pair(a, x, v, w, "lammps_poly")
+    ours = run_pair(a, x, v, w, "full")
+    poly["lmp"].close()
+    ours["lmp"].close()
+    assert rel_err(ours["f"], poly["f"]) < 1e-12
+    # rebuild LAMMPS's torque from ours: swap the pump
+    rad = a[0]
+    d_ij = rad
+    h = 0.004 * d_ij
+    hs = h / rad
+    b = 1.0
+    log_inv = np.log(1.0 / hs)
+    pump_lammps = rad**3 * (2 * b / (5 * (1 + b)) * log_inv
+                            + 2 * (8 + 6 * b + 33 * b * b) / (125 * (1 + b) ** 2) * hs * log_inv)
+    res = ref.resistances(rad, rad, h, H_MIN, H_MAX, "full")
+    dw = np.asarray(w[0]) - np.asarray(w[1])
+    dw_t = dw - np.dot(dw, N_HAT) * N_HAT
+    swap = 8 * np.pi * ETA * (pump_lammps - res.pump_i[()]) * dw_t
+    expect = ours["t"] - np.array([swap, -swap])
+    assert rel_err(poly["t"], expect, np.max(np.abs(poly["f"])) * rad) < 1e-12
+    if motion in ("approach", "slide", "corotate"):
+        assert np.all(dw_t == 0.0)
 
 
 def test_leading_squeeze_term_is_the_seeds():
