@@ -652,7 +652,9 @@ def velocity_map(fields: CellFields, summary: dict, path, frame=None) -> Path:
         ax.streamplot(x, y, u, v, color="w", linewidth=0.25 + 1.0 * grid_speed / top,
                       density=(2.0, 1.0), arrowsize=0.7, broken_streamlines=True)
     parts = [_frame_title(summary, fields, frame)]
-    for key, name in (("barrel_velocity", "V_barrel"), ("die_velocity", "V_die")):
+    quoted = (("barrel_velocity", "V_barrel"), ("die_velocity", "V_die"))
+    # the summary's figures are time averages: not quoted on a single frame
+    for key, name in quoted if frame is None else ():
         text = _fmt(summary, key, "d/\u03c4")
         if text:
             parts.append(f"{name} = {text}")
@@ -689,10 +691,10 @@ def stress_maps(fields: CellFields, summary: dict, path, frame=None) -> Path:
     fig, axes = _subplots(len(panels), 1, figsize=_figsize(fields.bounds(), len(panels)),
                              squeeze=False)
     for ax, (name, title, label) in zip(axes[:, 0], panels):
-        cell_map(ax, fields, fields.scalar(name), cmap="magma", label=label)
+        cell_map(ax, fields, fields.scalar(name), cmap="plasma", label=label)
         ax.set_title(title, fontsize=9, loc="left")
     title = _frame_title(summary, fields, frame)
-    drop = _fmt(summary, "pressure_drop_total", "kn/d")
+    drop = _fmt(summary, "pressure_drop_total", "kn/d") if frame is None else None
     if drop:
         title += f";  total pressure drop {drop}"
     fig.suptitle(title, fontsize=10)
@@ -722,8 +724,9 @@ def volume_fraction_map(fields: CellFields, summary: dict, path, frame=None) -> 
     fig, ax = _subplots(figsize=_figsize(fields.bounds(), 1))
     cell_map(ax, fields, phi, cmap="cividis", label="volume fraction \u03c6 [-]")
     parts = [_frame_title(summary, fields, frame)]
-    for key, name in (("mean_volume_fraction", "mean \u03c6"),
-                      ("extrudate_volume_fraction", "extrudate \u03c6")):
+    quoted = (("mean_volume_fraction", "mean \u03c6"),
+              ("extrudate_volume_fraction", "extrudate \u03c6"))
+    for key, name in quoted if frame is None else ():
         text = _fmt(summary, key)
         if text:
             parts.append(f"{name} = {text}")
@@ -794,7 +797,7 @@ def profile_plot(profiles: dict, summary: dict, path) -> Path:
                 ax.text(0.99, 0.97, "pressure drops [kn/d]\n" + text, transform=ax.transAxes,
                         ha="right", va="top", fontsize=8,
                         bbox={"boxstyle": "round", "fc": "w", "ec": "0.7"})
-            ax.legend(fontsize=8, loc="lower left")
+            ax.legend(fontsize=8, loc="best")
         elif row == "velocity_x":
             ax.plot(x, profiles["velocity_x"], "-", lw=1.2, color="C2")
             ax.set_ylabel("v_x [d/\u03c4]")
