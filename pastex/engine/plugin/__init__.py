@@ -236,8 +236,10 @@ def ensure_plugin() -> Path:
 def load_commands() -> list[str]:
     """LAMMPS commands that load the plugin; issue them before ``pair_style``.
 
-    Building on first use happens here. Loading the same plugin twice into one
-    LAMMPS instance is harmless (LAMMPS replaces the style).
+    Building on first use happens here. Loading the plugin twice into one
+    LAMMPS instance is harmless: LAMMPS keeps the first and ignores the second
+    (so a process that rebuilt the plugin after a source change keeps running
+    the library it loaded first).
     """
     path = str(ensure_plugin())
     return [f'plugin load "{path}"' if " " in path else f"plugin load {path}"]

@@ -42,6 +42,7 @@
 
 #include "atom.h"
 #include "comm.h"
+#include "domain.h"
 #include "error.h"
 #include "force.h"
 #include "memory.h"
@@ -178,6 +179,20 @@ void PairLubricatePastex::init_style()
 
   neighbor->add_request(this);    // half list, newton on or off
   type_radii();
+}
+
+/* ----------------------------------------------------------------------
+   Lees-Edwards needs the shear velocity on the periodic images: a fix deform
+   without "remap v" leaves ghost velocities unshifted (Domain::init has set
+   the flags by the time setup() runs, unlike init_style())
+------------------------------------------------------------------------- */
+
+void PairLubricatePastex::setup()
+{
+  if (domain->deform_flag && !domain->deform_vremap && comm->me == 0)
+    error->warning(FLERR,
+                   "Pair lubricate/pastex with fix deform without 'remap v': the relative "
+                   "velocities of pairs across a sheared boundary miss the shear rate");
 }
 
 /* ----------------------------------------------------------------------

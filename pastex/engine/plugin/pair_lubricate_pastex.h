@@ -24,6 +24,7 @@ class PairLubricatePastex : public Pair {
   void settings(int, char **) override;
   void coeff(int, char **) override;
   void init_style() override;
+  void setup() override;
   double init_one(int, int) override;
 
   // Radius-dependent resistance coefficients of one pair (seed eq. 3.9 in
