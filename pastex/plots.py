@@ -475,11 +475,14 @@ def reversal_plot(ts: dict, summary: dict, path) -> Path:
 # ---------------------------------------------------------------------------
 # extrusion: maps
 
-def _figsize(bounds, rows, width=10.0):
+def _figsize(bounds, rows):
+    """Figure size [inch] for ``rows`` equal-aspect maps of the domain ``bounds``;
+    long dies get a wider figure so the map stays tall enough to read."""
     xmin, xmax, ymin, ymax = bounds
     aspect = (ymax - ymin) / max(xmax - xmin, 1e-12)
+    width = min(14.0, max(10.0, 3.0 / max(aspect, 1e-3)))
     panel = min(max(width * 0.8 * aspect, 1.6), 5.0)
-    return (width, rows * (panel + 0.9) + 0.4)
+    return (width, rows * (panel + 1.2) + 0.4)
 
 
 def _robust_limits(values, lo=0.5, hi=99.5):
@@ -496,7 +499,8 @@ def _robust_limits(values, lo=0.5, hi=99.5):
     return float(vmin), float(vmax)
 
 
-def cell_map(ax, fields: CellFields, values, cmap="viridis", limits=None, label=""):
+def cell_map(ax, fields: CellFields, values, cmap="viridis", limits=None, label="",
+             bar_pad=0.15):
     """Draw one value per cell as filled polygons, grey where NaN, with the outline.
 
     Parameters
@@ -511,6 +515,8 @@ def cell_map(ax, fields: CellFields, values, cmap="viridis", limits=None, label=
         Colour limits; default: the 0.5th and 99.5th percentiles.
     label : str
         Colour-bar label (with units).
+    bar_pad : float
+        Gap between the map and its colour bar [inch].
 
     Returns
     -------
@@ -541,7 +547,11 @@ def cell_map(ax, fields: CellFields, values, cmap="viridis", limits=None, label=
         low, high = finite.min() < vmin, finite.max() > vmax
         extend = {(True, True): "both", (True, False): "min",
                   (False, True): "max"}.get((low, high), "neither")
-    ax.figure.colorbar(coll, ax=ax, label=label, extend=extend, fraction=0.04, pad=0.02)
+    # a colour bar as tall as the (equal-aspect) map
+    from mpl_toolkits.axes_grid1 import make_axes_locatable
+
+    cax = make_axes_locatable(ax).append_axes("right", size=0.18, pad=bar_pad)
+    coll.colorbar_ = ax.figure.colorbar(coll, cax=cax, label=label, extend=extend)
     return coll
 
 
@@ -640,9 +650,19 @@ def velocity_map(fields: CellFields, summary: dict, path, frame=None) -> Path:
     Path
     """
     speed = fields.scalar("speed")
+    v_barrel = summary.get("barrel_velocity")
+    scaled_bar = (isinstance(v_barrel, (int, float)) and math.isfinite(v_barrel)
+                  and v_barrel > 0)
     fig, ax = _subplots(figsize=_figsize(fields.bounds(), 1))
-    cell_map(ax, fields, speed, cmap="viridis",
-             limits=(0.0, _robust_limits(speed, 0.0, 99.5)[1]), label="speed |v| [d/\u03c4]")
+    coll = cell_map(ax, fields, speed, cmap="viridis",
+                    limits=(0.0, _robust_limits(speed, 0.0, 99.5)[1]),
+                    label="speed |v| [d/\u03c4]", bar_pad=0.75 if scaled_bar else 0.15)
+    if scaled_bar:
+        # the seed's V* = V / V_barrel (fig. 6.2) on the other side of the colour bar
+        scaled = coll.colorbar_.ax.secondary_yaxis(
+            "left", functions=(lambda s: s / v_barrel, lambda r: r * v_barrel))
+        scaled.set_ylabel("V* = |v| / V_barrel [-]", fontsize=8)
+        scaled.tick_params(labelsize=7)
     x, y, u, v = velocity_on_grid(fields)
     if np.any(~u.mask):
         # thin lines where the paste barely moves (static zones), so noise there
