@@ -408,10 +408,10 @@ def rheometer_stress_plot(ts: dict, summary: dict, path) -> Path:
     ax2.set_ylabel("particle pressure P [kn/d]")
     ax2.set_xlabel(xlabel)
     title = f"rheometer, {summary.get('protocol', '?')}"
-    if "volume_fraction" in summary:
-        title += f", \u03c6 = {summary['volume_fraction']:.3g}"
-    if "relative_viscosity" in summary and summary["relative_viscosity"] is not None:
-        title += f", \u03b7_r = {summary['relative_viscosity']:.3g}"
+    for key, name in (("volume_fraction", "\u03c6"), ("relative_viscosity", "\u03b7_r")):
+        text = _fmt(summary, key)
+        if text:
+            title += f", {name} = {text}"
     ax1.set_title(title, fontsize=10)
     fig.tight_layout(rect=(0, 0.02, 1, 1))
     return _save(fig, path)
@@ -446,7 +446,7 @@ def reversal_plot(ts: dict, summary: dict, path) -> Path:
     for key, colour, label in (("hydrodynamic", "C1", "hydrodynamic |\u03c3_h|"),
                                ("contact", "C0", "contact |\u03c3_c|")):
         steady = summary.get(f"{key}_shear_stress")
-        if steady is None or not np.isfinite(steady) or steady == 0:
+        if not isinstance(steady, (int, float)) or not math.isfinite(steady) or steady == 0:
             raise InputError(f"summary.json: key '{key}_shear_stress' (the steady value) "
                              "is needed for the reversal plot")
         ratio = np.abs(ts[f"{key}_shear_stress"][rev]) / abs(steady)
@@ -460,7 +460,8 @@ def reversal_plot(ts: dict, summary: dict, path) -> Path:
                     rotation=90, fontsize=8, ha="right", va="top", color="0.35")
     peak = summary.get("reversal_hydrodynamic_peak_strain")
     ratio_peak = summary.get("reversal_hydrodynamic_peak_ratio")
-    if peak and ratio_peak and peak > 0 and ratio_peak > 0:
+    if all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0
+           for v in (peak, ratio_peak)):
         ax.plot([peak], [ratio_peak], "*", ms=12, color="C3", zorder=5,
                 label=f"hydrodynamic peak {ratio_peak:.3g} at \u03b3 = {peak:.2g}")
     ax.set_xlabel("strain after reversal \u03b3 [-]")
