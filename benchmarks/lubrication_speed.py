@@ -11,7 +11,8 @@ run three times from the same state with the same number of steps:
 
 Each run is warmed up first; the speed is particle-steps per second of the
 timed part, measured in process CPU time (best of a few segments), so that
-other processes on a shared machine do not distort the ratios. The last line printed is one JSON object with the keys
+other processes on a shared machine do not distort the ratios. The last line
+printed is one JSON object with the keys
 ``contacts_only``, ``pastex_lubrication``, ``lammps_lubricate_poly``
 [particle-steps/s], ``ratio_vs_lubricate_poly`` = (b)/(c) and
 ``ratio_vs_contacts_only`` = (b)/(a), plus ``n_particles`` and ``steps``.
@@ -122,6 +123,8 @@ def _setup(kind, box, types, state, viscosity=VISCOSITY, rate=SHEAR_RATE, dt=TIM
         vel[:, 0] = rate * positions[:, 1]    # affine shear profile
     lmp.create_atoms(n, list(range(1, n + 1)), types.tolist(), positions.ravel().tolist(),
                      v=vel.ravel().tolist())
+    if lmp.get_natoms() != n:
+        raise RuntimeError(f"created {lmp.get_natoms()} of {n} atoms")
     cmds = [f"set type 1 diameter {D_SMALL} density 1.0",
             f"set type 2 diameter {D_LARGE} density 1.0"]
     if kind in ("full", "simple"):
@@ -151,13 +154,12 @@ def preshear(box, types, positions):
     lmp.close()
     # start the timed runs from the affine profile of their own rate plus the
     # pre-shear fluctuations scaled down with the rate
-    x, xy = state["x"], state["xy"]
+    x = state["x"]
     fluct = state["v"].copy()
     fluct[:, 0] -= PRESHEAR_RATE * x[:, 1]
     state["v"] = fluct * (SHEAR_RATE / PRESHEAR_RATE)
     state["v"][:, 0] += SHEAR_RATE * x[:, 1]
     state["omega"] = state["omega"] * (SHEAR_RATE / PRESHEAR_RATE)
-    del xy
     return state
 
 

@@ -48,7 +48,8 @@ def test_cached_build_is_reused_and_source_change_rebuilds(sources, monkeypatch)
     rebuilt = plugin.ensure_plugin()
     assert rebuilt != first and rebuilt.exists() and first.exists()
     # no temporary files are left behind
-    assert sorted(p.suffix for p in cache.iterdir() if not p.name.startswith(".")) == [".so", ".so"]
+    libs = sorted(p.suffix for p in cache.iterdir() if not p.name.startswith("."))
+    assert libs == [".so", ".so"]
 
 
 def test_key_depends_on_sources_and_compiler(sources):
