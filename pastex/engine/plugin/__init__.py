@@ -200,6 +200,8 @@ def _compile(compiler: list[str], target: Path) -> None:
             "compiling the pastex LAMMPS plugin failed "
             f"(exit {proc.returncode}).\ncommand: {shlex.join(cmd)}\n"
             f"compiler output:\n{proc.stderr.strip() or proc.stdout.strip()}")
+    # mkstemp made the file private; a shared cache must be readable by all
+    os.chmod(tmp, 0o755)
     os.replace(tmp, target)    # atomic: readers see no half-written library
 
 
