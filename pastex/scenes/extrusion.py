@@ -48,6 +48,8 @@ from pastex.scenes.common import ContactSection, LubricationSection, TimeSection
 
 #: random close packing of the bidisperse paste: no billet can start denser
 RANDOM_CLOSE_PACKING = 0.64
+#: volume fraction the random initial fill reaches reliably (random addition: 0.38)
+_RANDOM_FILL = 0.27
 
 
 @dataclass(frozen=True)
@@ -264,34 +266,80 @@ def advise(case: ExtrusionCase) -> dict:
 # initial fill
 
 
-def lattice_fill(lo, hi, diameters, n_small_share, rng, spacing):
-    """Non-overlapping particles on a jittered cubic lattice in a box.
+def random_fill(lo, hi, diameters, small_share, rng, target_fraction, depth,
+                existing=None, existing_radius=None, gap=0.02, batches=60):
+    """Random sequential addition of non-overlapping spheres in a box.
+
+    Vectorised in batches: candidates overlapping placed spheres are rejected
+    with a k-d tree, and overlaps among the accepted candidates of one batch
+    are resolved by dropping the later sphere of each pair. Periodic in z
+    (images at +-depth). Reaches phi ~ 0.3 (the random-addition limit is 0.38).
 
     Parameters
     ----------
     lo, hi : (3,) arrays
-        Box corners [d] (z periodic: its length is divided into whole cells).
+        Box corners of the sphere centres [d].
     diameters : (float, float)
         Small and large diameters [d].
-    n_small_share : float
-        Number share of small particles [-].
+    small_share : float
+        Number share of small spheres [-].
     rng : numpy Generator
-    spacing : float
-        Lattice spacing [d], >= the large diameter.
+    target_fraction : float
+        Stop when the placed volume reaches this fraction of the box [-].
+    depth : float
+        Periodic z length [d].
+    existing, existing_radius : arrays, optional
+        Spheres already present (positions (m, 3), radii (m,)) to avoid.
+    gap : float
+        Minimum surface gap [d].
 
     Returns
     -------
     (positions (n, 3), diameters (n,))
     """
+    from scipy.spatial import cKDTree
+
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    counts = np.maximum(1, np.floor((hi - lo) / spacing).astype(int))
-    cell = (hi - lo) / counts
-    grid = np.stack(np.meshgrid(*[np.arange(c) for c in counts], indexing="ij"), -1).reshape(-1, 3)
-    n = len(grid)
-    diam = np.where(rng.random(n) < n_small_share, diameters[0], diameters[1])
-    room = 0.5 * (cell.min() - diam)  # jitter that cannot make neighbours overlap
-    pos = lo + (grid + 0.5) * cell + (rng.random((n, 3)) * 2 - 1) * room[:, None]
-    return pos, diam
+    box_vol = float(np.prod(hi - lo))
+    pos = np.zeros((0, 3)) if existing is None else np.asarray(existing, float)
+    rad = np.zeros(0) if existing_radius is None else np.asarray(existing_radius, float)
+    n_old = len(pos)
+    r_max = 0.5 * max(diameters)
+    cut = 2 * r_max + gap
+    # periodic only in z: x and y boxes far larger than any coordinate
+    origin = np.array([min(lo[0], pos[:, 0].min() if n_old else lo[0]) - 1.0,
+                       min(lo[1], pos[:, 1].min() if n_old else lo[1]) - 1.0, 0.0])
+    span = max(hi[0], pos[:, 0].max() if n_old else hi[0]) - origin[0]
+    span_y = max(hi[1], pos[:, 1].max() if n_old else hi[1]) - origin[1]
+    boxsize = np.array([4 * span + 10, 4 * span_y + 10, depth])
+    placed = 0.0
+    batch = max(64, int(target_fraction * box_vol / (np.pi / 6 * np.mean(np.power(diameters, 3))) / 4))
+    for _ in range(batches):
+        if placed >= target_fraction * box_vol:
+            break
+        cand = lo + rng.random((batch, 3)) * (hi - lo)
+        rc = 0.5 * np.where(rng.random(batch) < small_share, diameters[0], diameters[1])
+        allp = np.concatenate([pos, cand]) - origin
+        allp[:, 2] = np.mod(allp[:, 2], depth)
+        allr = np.concatenate([rad, rc])
+        pairs = cKDTree(allp, boxsize=boxsize).query_pairs(cut, output_type="ndarray")
+        keep = np.ones(batch, bool)
+        if len(pairs):
+            d = allp[pairs[:, 0]] - allp[pairs[:, 1]]
+            d[:, 2] -= depth * np.round(d[:, 2] / depth)
+            hit = np.linalg.norm(d, axis=1) < allr[pairs[:, 0]] + allr[pairs[:, 1]] + gap
+            p = np.sort(pairs[hit], axis=1)
+            # candidate hitting an old sphere, or the later of two candidates
+            bad = p[:, 1][p[:, 1] >= len(pos)] - len(pos)
+            keep[bad] = False
+        cand, rc = cand[keep], rc[keep]
+        need = target_fraction * box_vol - placed
+        vols = 4.0 / 3.0 * np.pi * rc**3
+        take = min(len(cand), int(np.searchsorted(np.cumsum(vols), need)) + 1)
+        pos = np.concatenate([pos, cand[:take]])
+        rad = np.concatenate([rad, rc[:take]])
+        placed += vols[:take].sum()
+    return pos[n_old:], 2.0 * rad[n_old:]
 
 
 class _Binner:
@@ -369,7 +417,7 @@ class ExtrusionRun:
         self.extruded_volume = 0.0
         self.next_id = 1
         self._ran = False
-        self._regions()
+        self.x_back = 0.0
 
     # -- regions -------------------------------------------------------------
     def _regions(self):
@@ -377,7 +425,7 @@ class ExtrusionRun:
         c = self.locator.centers
         band = np.abs(c[:, 1]) < 0.5 * g.die_width
         w0, w, xe = g.barrel_width, g.die_width, g.x_entry
-        self.x_start0 = self.case.insertion_length if self.case.drive.kind == "force" else 0.0
+        self.x_start0 = self.x_back + (self.case.insertion_length if self.case.drive.kind == "force" else 0.0)
 
         def xband(a, b):
             return band & (c[:, 0] >= a) & (c[:, 0] <= b)
@@ -416,13 +464,24 @@ class ExtrusionRun:
         self.eng.command(f"set atom {first}*{last} density {self.plan.density:.17g}")
 
     def setup(self):
+        """Walls, a compacted billet (or barrel fill), then the production model.
+
+        The paste is placed by random addition (phi ~ 0.27) in a column that
+        extends behind x = 0, then a ram plate compacts it with damped
+        contacts only, against a temporary plug across the die entry, until
+        it fills [0, L_b] at ``paste.fill_fraction``. The plug is removed and the
+        production force field (contacts + lubrication) switched on. For the
+        force drive the plate then stays at x = 0 as the back wall.
+        """
         from pastex.engine.engine import ParticleEngine
 
         case, g = self.case, self.geom
         log = self.out / "log.lammps" if case.output.lammps_log else None
         self.eng = eng = ParticleEngine(log=log)
-        x_back = 0.0
-        (xlo, xhi), (ylo, yhi), (zlo, zhi) = g.box(x_back - 1.0)
+        phi0 = case.paste.fill_fraction
+        x_fill = min(0.0, g.x_entry - g.x_entry * phi0 / _RANDOM_FILL)
+        (xlo, xhi), (ylo, yhi), (zlo, zhi) = g.box(x_fill - 1.0)
+        self.xlo = xlo
         eng.commands([
             "boundary f f p",
             f"region pastex_box block {xlo:.17g} {xhi:.17g} {ylo:.17g} {yhi:.17g} {zlo:.17g} {zhi:.17g} units box",
@@ -430,38 +489,52 @@ class ExtrusionRun:
             "neighbor 0.3 bin",
             "neigh_modify delay 0 every 1 check yes",
         ])
-        walls = g.wall_sites(back_wall=case.drive.kind == "force", x_back=x_back)
+        walls = g.wall_sites(back_wall=False, x_back=x_fill)
         self._create(walls, np.full(len(walls), _WALL), np.full(len(walls), g.wall_diameter))
-        if case.drive.kind == "ram":
-            ram = g.ram_sites(0.0)
-            self._create(ram, np.full(len(ram), _RAM), np.full(len(ram), g.wall_diameter))
-        # initial paste: the barrel (and billet) on a jittered lattice
-        share = self._number_share()
-        spacing = self._lattice_spacing(case.paste.fill_fraction)
+        ram = g.ram_sites(x_fill)
+        self._create(ram, np.full(len(ram), _RAM), np.full(len(ram), g.wall_diameter))
+        first_plug = self.next_id
+        plug = g._layer(-0.5 * g.die_width, 0.5 * g.die_width, 0, g.x_entry + 0.5 * g.wall_diameter, 1)
+        self._create(plug, np.full(len(plug), _WALL), np.full(len(plug), g.wall_diameter))
+        last_plug = self.next_id - 1
         h0 = 0.5 * g.barrel_width - 0.5
-        pos, diam = lattice_fill([0.5, -h0, 0.0], [g.x_entry - 0.5, h0, g.depth], self.diam,
-                                 share, self.rng, spacing)
-        types = np.where(diam == self.diam[0], 1, 2)
-        self._create(pos, types, diam)
+        target = phi0 * g.x_entry * g.barrel_width * g.depth / ((g.x_entry - x_fill - 1) * 2 * h0 * g.depth)
+        pos, diam = random_fill([x_fill + 0.5, -h0, 0.0], [g.x_entry - 0.5, h0, g.depth],
+                                self.diam, self._number_share(), self.rng, min(target, 0.3), g.depth)
+        self._create(pos, np.where(diam == self.diam[0], 1, 2), diam)
         eng.commands([
             "group pastex_paste type 1 2",
             f"group pastex_walls type {_WALL} {_RAM}",
             f"group pastex_ram type {_RAM}",
+            f"group pastex_plug id {first_plug}:{last_plug}",
             "velocity all set 0 0 0",
             "set group all omega 0 0 0",
+            "thermo_style custom step", "thermo 0",
         ])
+        # stop the plate where the billet reaches the fill fraction
+        solid = float((np.pi / 6 * diam**3).sum())
+        self.x_back = min(g.x_entry - 0.5 * g.barrel_width,
+                          g.x_entry - solid / (phi0 * g.barrel_width * g.depth))
+        self.billet_volume_fraction = solid / ((g.x_entry - self.x_back) * g.barrel_width * g.depth)
+        if self.x_back > x_fill:
+            self._compact(self.x_back - x_fill)
+        self._regions()
+        eng.commands(["delete_atoms group pastex_plug compress yes", "group pastex_plug delete"])
+        self.next_id = eng.natoms + 1
         eng.set_force_field(case.contact.model(case.die.wall_friction), case.lubrication.as_model(),
                             {1: self.diam[0], 2: self.diam[1], _WALL: g.wall_diameter,
                              _RAM: g.wall_diameter}, wall_types=(_WALL, _RAM))
         eng.commands([
+            "velocity all set 0 0 0", "set group all omega 0 0 0",
             f"timestep {self.plan.dt:.17g}",
+            "reset_timestep 0",
             "fix pastex_nve pastex_paste nve/sphere",
             "compute pastex_sa pastex_paste stress/atom NULL pair",
-            "thermo_style custom step", "thermo 0",
         ])
         if case.drive.kind == "force":
             eng.commands([
-                f"region pastex_ins block {xlo:.17g} {self.case.insertion_length:.17g} INF INF INF INF units box",
+                f"region pastex_ins block {xlo:.17g} {self.x_back + self.case.insertion_length:.17g} "
+                "INF INF INF INF units box",
                 f"fix pastex_drive pastex_paste addforce {case.drive.force:.17g} 0.0 0.0 region pastex_ins",
             ])
         else:
@@ -469,6 +542,37 @@ class ExtrusionRun:
                 f"fix pastex_move pastex_ram move linear {case.drive.ram_velocity:.17g} 0 0",
                 "compute pastex_ramf pastex_ram reduce sum fx",
             ])
+
+    def _compact(self, distance: float) -> None:
+        """Push the ram plate ``distance`` forward with damped frictional contacts."""
+        case, eng = self.case, self.eng
+        kn = case.contact.stiffness
+        m = self.plan.density * math.pi * self.diam[0] ** 3 / 6.0
+        t_c = math.pi * math.sqrt(0.5 * m / kn)
+        dt = t_c / 25.0
+        damp = 2.0 * math.sqrt(kn / (0.5 * m)) * 0.5 * m
+        kt = case.contact.model().tangential_stiffness
+        mu = case.contact.friction
+        eng.commands([
+            "pair_style granular",
+            f"pair_coeff * * hooke {kn:.17g} {damp:.17g} tangential linear_history "
+            f"{kt:.17g} 0.0 {mu:.17g} damping viscoelastic",
+            f"pair_coeff {_WALL} {_WALL} hooke {kn:.17g} 0.0 tangential linear_nohistory 0.0 0.0",
+            f"neigh_modify exclude type {_WALL} {_WALL}",
+            f"neigh_modify exclude type {_WALL} {_RAM}",
+            f"neigh_modify exclude type {_RAM} {_RAM}",
+            f"timestep {dt:.17g}",
+            "fix pastex_prep_nve pastex_paste nve/sphere",
+            f"fix pastex_prep_drag pastex_paste viscous {m / (20.0 * t_c):.17g}",
+        ])
+        # ~800 contact times: slow enough for the column to stay near equilibrium
+        steps = 20000
+        v = distance / (steps * dt)
+        eng.command(f"fix pastex_prep_move pastex_ram move linear {v:.17g} 0 0")
+        eng.run(steps)
+        eng.commands(["unfix pastex_prep_move", "velocity pastex_ram set 0 0 0"])
+        eng.run(5000)
+        eng.commands(["unfix pastex_prep_drag", "unfix pastex_prep_nve"])
 
     def _number_share(self) -> float:
         p = self.case.paste
@@ -478,11 +582,6 @@ class ExtrusionRun:
 
         n1, n2 = bidisperse_counts(10000, p.diameters, p.small_share, "volume")
         return n1 / (n1 + n2)
-
-    def _lattice_spacing(self, phi) -> float:
-        # the densest jittered lattice is limited by the large diameter
-        v = _mean_particle_volume(self.case.paste)
-        return max(self.diam[1] * 1.02, (v / phi) ** (1.0 / 3.0))
 
     # -- per-interval operations ----------------------------------------------
     def _paste_arrays(self):
@@ -520,31 +619,18 @@ class ExtrusionRun:
         a, _ = self._paste_arrays()
         x = a["x"]
         h0 = 0.5 * g.barrel_width
-        in_box = x[:, 0] < L
+        x0 = self.x_back
+        in_box = x[:, 0] < x0 + L
         box_vol = L * g.barrel_width * g.depth
         deficit = self.case.paste.fill_fraction * box_vol - (4 / 3 * np.pi * a["radius"][in_box] ** 3).sum()
         if deficit <= 0:
             return 0
-        spacing = self._lattice_spacing(self.case.paste.fill_fraction)
-        cand, dcand = lattice_fill([0.5, -h0 + 0.5, 0.0], [L, h0 - 0.5, g.depth], self.diam,
-                                   self._number_share(), self.rng, spacing)
-        # keep candidates clear of existing particles (periodic in z by images)
-        near = x[:, 0] < L + 2.0
-        pts = x[near]
-        rad = a["radius"][near]
-        imgs = np.concatenate([pts, pts + [0, 0, g.depth], pts - [0, 0, g.depth]])
-        rads = np.concatenate([rad, rad, rad])
-        ok = np.ones(len(cand), bool)
-        if len(imgs):
-            tree = cKDTree(imgs)
-            dist, idx = tree.query(cand, k=min(8, len(imgs)))
-            dist, idx = np.atleast_2d(dist), np.atleast_2d(idx)
-            gap = dist - rads[idx] - 0.5 * dcand[:, None]
-            ok = (gap > 0.05).all(axis=1)
-        cand, dcand = cand[ok], dcand[ok]
-        order = self.rng.permutation(len(cand))
-        vols = 4 / 3 * np.pi * (0.5 * dcand[order]) ** 3
-        take = order[: int(np.searchsorted(np.cumsum(vols), deficit)) + 1]
+        near = x[:, 0] < x0 + L + 2.0
+        frac = deficit / box_vol
+        cand, dcand = random_fill([x0 + 0.5, -h0 + 0.5, 0.0], [x0 + L, h0 - 0.5, g.depth], self.diam,
+                                  self._number_share(), self.rng, frac, g.depth,
+                                  existing=x[near], existing_radius=a["radius"][near], batches=8)
+        take = np.arange(len(cand))
         if take.size == 0:
             return 0
         vbox = a["v"][in_box].mean(axis=0) if in_box.any() else np.zeros(3)
@@ -668,7 +754,7 @@ class ExtrusionRun:
                    "removed": removed, "inserted": inserted,
                    "flow_rate": (self.extruded_volume - vol_before) / (steps_per_interval * dt)}
             if case.drive.kind == "force":
-                n_box = int((a["x"][:, 0] < case.insertion_length).sum())
+                n_box = int((a["x"][:, 0] < self.x_back + case.insertion_length).sum())
                 row["drive_force"] = case.drive.force * n_box
             else:
                 ram_force = -float(self.eng.lmp.extract_compute("pastex_ramf", 0, 0))
@@ -695,8 +781,8 @@ class ExtrusionRun:
 
     def _x_start(self, t):
         if self.case.drive.kind == "force":
-            return self.case.insertion_length
-        return self.case.drive.ram_velocity * t + 0.5
+            return self.x_back + self.case.insertion_length
+        return self.x_back + self.case.drive.ram_velocity * t + 0.5
 
     def _write_fields(self, path, fields):
         import meshio
@@ -722,7 +808,7 @@ class ExtrusionRun:
     def _summary(self, fields, rows, avg_start, steps) -> dict:
         case, g, plan = self.case, self.geom, self.plan
         win = rows[avg_start:]
-        x_start = self._x_start(rows[-1]["time"]) if case.drive.kind == "ram" else self.case.insertion_length
+        x_start = self._x_start(rows[-1]["time"])
         out = {"scene": "extrusion", "drive": case.drive.kind, "title": case.title,
                "barrel_width": g.barrel_width, "barrel_length": g.barrel_length,
                "die_width": g.die_width, "die_length": g.die_length, "depth": g.depth}
@@ -757,6 +843,8 @@ class ExtrusionRun:
                     "time_step": plan.dt, "density": plan.density, "duration": rows[-1]["time"],
                     "characteristic_rate_estimate": characteristic_rate(case),
                     "hydrodynamic_split": self.has_hydro,
+                    "billet_volume_fraction": self.billet_volume_fraction,
+                    "back_wall_x": self.x_back,
                     "lubrication_model": case.lubrication.model, "h_min": case.lubrication.h_min})
         return out
 
