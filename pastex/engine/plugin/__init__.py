@@ -1,4 +1,5 @@
-"""Build and load the pastex LAMMPS plugin (pair style ``lubricate/pastex``).
+"""Build and load the pastex LAMMPS plugin (pair style ``lubricate/pastex``
+and compute ``stress/atom/lubricate/pastex``).
 
 The C++ sources next to this file are compiled on first use with the system
 C++ compiler against the headers shipped in the ``lammps`` wheel and the
@@ -41,11 +42,17 @@ from pastex.errors import RunFailed
 
 #: pair style name registered by the plugin
 PAIR_STYLE = "lubricate/pastex"
+#: per-atom compute registered by the plugin: ``compute ID group
+#: stress/atom/lubricate/pastex [nsub]`` gives the lubricate/pastex part of
+#: ``compute stress/atom NULL pair`` (6 columns xx yy zz xy xz yz, same sign
+#: and units), so that the contact part is the difference of the two
+HYDRO_STRESS_COMPUTE = "stress/atom/lubricate/pastex"
 
 #: C++ sources of the plugin, compiled together
-SOURCES = ("pair_lubricate_pastex.cpp", "lubricate_pastex_plugin.cpp")
+SOURCES = ("pair_lubricate_pastex.cpp", "compute_stress_atom_lubricate_pastex.cpp",
+           "lubricate_pastex_plugin.cpp")
 #: headers the sources include (part of the cache key)
-HEADERS = ("pair_lubricate_pastex.h",)
+HEADERS = ("pair_lubricate_pastex.h", "compute_stress_atom_lubricate_pastex.h")
 
 #: compiler flags (part of the cache key); no -march=native, so a cache on a
 #: shared file system stays valid on every machine that reads it

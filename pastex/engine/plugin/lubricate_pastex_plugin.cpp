@@ -1,5 +1,6 @@
 /* ----------------------------------------------------------------------
-   pastex: registration of pair style lubricate/pastex as a LAMMPS plugin.
+   pastex: registration of pair style lubricate/pastex and of compute
+   stress/atom/lubricate/pastex (its per-atom stress) as a LAMMPS plugin.
 
    The lammps wheel ships no lammpsplugin.h, so the C interface that
    LAMMPS's "plugin load" expects is declared here; its layout must match
@@ -7,6 +8,7 @@
 ------------------------------------------------------------------------- */
 
 #include "lammps.h"
+#include "compute_stress_atom_lubricate_pastex.h"
 #include "pair_lubricate_pastex.h"
 
 extern "C" {
@@ -38,6 +40,11 @@ static Pair *lubricate_pastex_creator(LAMMPS *lmp)
   return new PairLubricatePastex(lmp);
 }
 
+static Compute *stress_atom_lubricate_pastex_creator(LAMMPS *lmp, int argc, char **argv)
+{
+  return new ComputeStressAtomLubricatePastex(lmp, argc, argv);
+}
+
 extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
 {
   lammpsplugin_t plugin;
@@ -52,5 +59,12 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   plugin.author = "pastex developers";
   plugin.creator.v1 = (lammpsplugin_factory1 *) &lubricate_pastex_creator;
   plugin.handle = handle;
+  (*register_plugin)(&plugin, lmp);
+
+  // computes take their arguments: the second creator signature
+  plugin.style = "compute";
+  plugin.name = "stress/atom/lubricate/pastex";
+  plugin.info = "per-atom stress of pair style lubricate/pastex alone (hydrodynamic part)";
+  plugin.creator.v2 = (lammpsplugin_factory2 *) &stress_atom_lubricate_pastex_creator;
   (*register_plugin)(&plugin, lmp);
 }

@@ -48,6 +48,7 @@
 #include "memory.h"
 #include "neigh_list.h"
 #include "neighbor.h"
+#include "update.h"
 #include "utils.h"
 
 #include <cmath>
@@ -74,6 +75,8 @@ PairLubricatePastex::PairLubricatePastex(LAMMPS *lmp) : Pair(lmp)
   table = nullptr;
   active = nullptr;
   maxactive = 0;
+  vatom_step = -1;
+  vatom_nlocal = vatom_nghost = -1;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -315,6 +318,12 @@ void PairLubricatePastex::pair_coeffs(double ri, double rj, int model, double hm
 void PairLubricatePastex::compute(int eflag, int vflag)
 {
   ev_init(eflag, vflag);
+  if (vflag_atom) {
+    // stamp of the per-atom virial for compute stress/atom/lubricate/pastex
+    vatom_step = update->ntimestep;
+    vatom_nlocal = atom->nlocal;
+    vatom_nghost = atom->nghost;
+  }
 
   // per-atom arrays are contiguous (memory->create): index them flat, which
   // saves the row-pointer load of double** in the inner loop
@@ -469,4 +478,21 @@ void PairLubricatePastex::compute(int eflag, int vflag)
   }
 
   if (vflag_fdotr) virial_fdotr_compute();
+}
+
+/* ----------------------------------------------------------------------
+   the stamp of vatom, for compute stress/atom/lubricate/pastex. Through
+   this virtual call rather than a cast of the Pair pointer: the compute
+   then reads the members of the object LAMMPS actually created, and a pair
+   style from a plugin built before the stamp existed answers nullptr,
+   which the compute reports, instead of being read with the wrong layout.
+------------------------------------------------------------------------- */
+
+void *PairLubricatePastex::extract(const char *name, int &dim)
+{
+  dim = 0;
+  if (strcmp(name, "pastex_vatom_step") == 0) return (void *) &vatom_step;
+  if (strcmp(name, "pastex_vatom_nlocal") == 0) return (void *) &vatom_nlocal;
+  if (strcmp(name, "pastex_vatom_nghost") == 0) return (void *) &vatom_nghost;
+  return nullptr;
 }

@@ -26,6 +26,7 @@ class PairLubricatePastex : public Pair {
   void init_style() override;
   void setup() override;
   double init_one(int, int) override;
+  void *extract(const char *, int &) override;
 
   // Radius-dependent resistance coefficients of one pair (seed eq. 3.9 in
   // the symmetric gap xi, see the .cpp). Public so that it can be unit-tested
@@ -49,6 +50,13 @@ class PairLubricatePastex : public Pair {
     double lev_j;   // lever arm from j's centre [length]
   };
   static void pair_coeffs(double radi, double radj, int model, double hmax, Coeffs &c);
+
+  // When this style last tallied its per-atom virial vatom, and for how many
+  // owned and ghost atoms: compute stress/atom/lubricate/pastex reads vatom
+  // and refuses it unless it belongs to the current step and atoms (it gets
+  // these through extract(), see there).
+  bigint vatom_step;
+  int vatom_nlocal, vatom_nghost;
 
  protected:
   enum { FULL = 0, SIMPLE = 1, JEFFREY = 2 };
