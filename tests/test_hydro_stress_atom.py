@@ -322,6 +322,28 @@ def test_arrays_grow_beyond_first_allocation(tmp_path):
     check_stages(out, conf["box"])
 
 
+def test_instance_of_a_twice_used_style(tmp_path):
+    """nsub picks one of two lubricate/pastex sub-styles (full and simple)."""
+    _, a, _ = split_data(tmp_path, SMALL, first=6)
+    lub = f"lubricate/pastex {ETA} {H_MIN} {H_MAX}"
+    lmp = new_lammps()
+    try:
+        cmds = [c for c in setup_commands(a, "on") if not c.startswith("pair_")]
+        cmds += [f"pair_style hybrid/overlay granular {lub} full {lub} simple",
+                 f"pair_coeff * * granular {ContactModel(KN, MU).granular_coeff(MU)}",
+                 "pair_coeff * * lubricate/pastex 1", "pair_coeff * * lubricate/pastex 2",
+                 f"compute h1 all {HYDRO_STRESS_COMPUTE} 1",
+                 f"compute h2 all {HYDRO_STRESS_COMPUTE} 2", "run 0"]
+        for c in cmds:
+            lmp.command(c)
+        d = gather(lmp, computes=("h1", "h2"))
+    finally:
+        lmp.close()
+    want, _ = reference_stress(d, lattice(SMALL)["box"])
+    assert_per_atom(d["h1"], want)
+    assert np.max(np.abs(d["h2"] - d["h1"])) > 1e-3 * np.max(np.abs(d["h1"]))
+
+
 def test_group_zeroes_other_atoms(tmp_path):
     conf, a, _ = split_data(tmp_path, SMALL, first=6)
     lmp = new_lammps()
@@ -343,10 +365,22 @@ def test_group_zeroes_other_atoms(tmp_path):
 # ---------------------------------------------------------------- errors
 
 
+GRANULAR = "hooke 2e4 0.0 tangential linear_history 5714 0.0 0.4 damping mass_velocity"
+LUB = "lubricate/pastex 1.3 0.001 0.05"
+
+
 @pytest.mark.parametrize("pair,message", [
-    ("pair_style granular\npair_coeff * * hooke 2e4 0.0 tangential linear_history "
-     "5714 0.0 0.4 damping mass_velocity", "requires pair style lubricate/pastex"),
+    (f"pair_style granular\npair_coeff * * {GRANULAR}", "requires pair style lubricate/pastex"),
     ("", "but no pair style is defined"),
+    (f"pair_style hybrid/overlay granular {LUB} full {LUB} simple\n"
+     f"pair_coeff * * granular {GRANULAR}\npair_coeff * * lubricate/pastex 1\n"
+     "pair_coeff * * lubricate/pastex 2", "used more than once"),
+    (f"pair_style hybrid/scaled 1.0 granular 0.5 {LUB} full\n"
+     f"pair_coeff * * granular {GRANULAR}\npair_coeff * * lubricate/pastex",
+     "does not support pair_style hybrid/scaled"),
+    (f"pair_style hybrid/overlay granular {LUB} full\npair_coeff * * granular {GRANULAR}\n"
+     "pair_coeff * * lubricate/pastex\npair_modify pair lubricate/pastex compute no",
+     "switched off"),
 ])
 def test_missing_pair_style_is_named(tmp_path, pair, message):
     conf, a, _ = split_data(tmp_path, SMALL, first=6)
