@@ -106,7 +106,7 @@ class DriveSection:
     force: float = param(1.0, "force", "force drive: body force F on each particle in the insertion box", lo=0)
     insertion_length: float | None = param(None, "d", "force drive: length of the insertion box from x = 0 (default W0/4)", lo=0, lo_open=True, optional=True)
     ram_velocity: float = param(0.01, "d/time", "ram drive: ram speed", lo=0, lo_open=True)
-    ram_stroke: float | None = param(None, "d", "ram drive: distance the ram travels (default: half the barrel)", lo=0, lo_open=True, optional=True)
+    ram_stroke: float | None = param(None, "d", "ram drive: distance the ram travels (default: half of barrel_length - W0)", lo=0, lo_open=True, optional=True)
 
     def validate(self, prefix):
         if self.kind == "force" and not self.force > 0:
@@ -168,9 +168,10 @@ class ExtrusionCase:
                 raise InputError(f"drive.insertion_length = {ins:g} leaves no barrel between "
                                  "the insertion box and the entry region: shorten it or "
                                  "lengthen die.barrel_length")
-        elif self.stroke >= g.barrel_length - 0.25 * g.barrel_width:
-            raise InputError(f"drive.ram_stroke = {self.stroke:g} would bring the ram within "
-                             "W0/4 of the die entry: shorten it")
+        elif self.stroke >= g.barrel_length - g.barrel_width:
+            raise InputError(f"drive.ram_stroke = {self.stroke:g} would bring the ram into "
+                             f"the entry region (within W0 = {g.barrel_width:g} of the die "
+                             "entry): shorten it or lengthen die.barrel_length")
 
     @property
     def insertion_length(self) -> float:
@@ -179,7 +180,8 @@ class ExtrusionCase:
 
     @property
     def stroke(self) -> float:
-        return self.drive.ram_stroke or 0.5 * self.die.geometry().barrel_length
+        g = self.die.geometry()
+        return self.drive.ram_stroke or 0.5 * max(0.0, g.barrel_length - g.barrel_width)
 
 
 # ---------------------------------------------------------------------------
@@ -494,13 +496,19 @@ class ExtrusionRun:
         ram = g.ram_sites(x_fill)
         self._create(ram, np.full(len(ram), _RAM), np.full(len(ram), g.wall_diameter))
         first_plug = self.next_id
-        plug = g._layer(-0.5 * g.die_width, 0.5 * g.die_width, 0, g.x_entry + 0.5 * g.wall_diameter, 1)
+        # the plug closes the die exit: compaction fills the die land too, so
+        # extrusion starts at once instead of after a long filling transient
+        plug = g._layer(-0.5 * g.die_width, 0.5 * g.die_width, 0, g.x_exit + 0.5 * g.wall_diameter, 1)
         self._create(plug, np.full(len(plug), _WALL), np.full(len(plug), g.wall_diameter))
         last_plug = self.next_id - 1
         h0 = 0.5 * g.barrel_width - 0.5
         target = phi0 * g.x_entry * g.barrel_width * g.depth / ((g.x_entry - x_fill - 1) * 2 * h0 * g.depth)
         pos, diam = random_fill([x_fill + 0.5, -h0, 0.0], [g.x_entry - 0.5, h0, g.depth],
                                 self.diam, self._number_share(), self.rng, min(target, 0.3), g.depth)
+        h = 0.5 * g.die_width - 0.5
+        pos_d, diam_d = random_fill([g.x_entry + 0.5, -h, 0.0], [g.x_exit - 0.5, h, g.depth],
+                                    self.diam, self._number_share(), self.rng, _RANDOM_FILL, g.depth)
+        pos, diam = np.concatenate([pos, pos_d]), np.concatenate([diam, diam_d])
         self._create(pos, np.where(diam == self.diam[0], 1, 2), diam)
         eng.commands([
             "group pastex_paste type 1 2",
@@ -511,11 +519,13 @@ class ExtrusionRun:
             "set group all omega 0 0 0",
             "thermo_style custom step", "thermo 0",
         ])
-        # stop the plate where the billet reaches the fill fraction
+        # stop the plate where barrel + die hold the paste at the fill fraction
         solid = float((np.pi / 6 * diam**3).sum())
+        die_vol = g.die_length * g.die_width * g.depth
         self.x_back = min(g.x_entry - 0.5 * g.barrel_width,
-                          g.x_entry - solid / (phi0 * g.barrel_width * g.depth))
-        self.billet_volume_fraction = solid / ((g.x_entry - self.x_back) * g.barrel_width * g.depth)
+                          g.x_entry - (solid / phi0 - die_vol) / (g.barrel_width * g.depth))
+        self.billet_volume_fraction = solid / ((g.x_entry - self.x_back) * g.barrel_width
+                                               * g.depth + die_vol)
         if self.x_back > x_fill:
             self._compact(self.x_back - x_fill)
         self._regions()
@@ -531,6 +541,11 @@ class ExtrusionRun:
             "fix pastex_nve pastex_paste nve/sphere",
             "compute pastex_sa pastex_paste stress/atom NULL pair",
         ])
+        self.has_hydro = case.lubrication.model in ("full", "simple", "jeffrey")
+        if self.has_hydro:
+            from pastex.engine.plugin import HYDRO_STRESS_COMPUTE
+
+            eng.command(f"compute pastex_sh pastex_paste {HYDRO_STRESS_COMPUTE}")
         if case.drive.kind == "force":
             eng.commands([
                 f"region pastex_ins block {xlo:.17g} {self.x_back + self.case.insertion_length:.17g} "
@@ -595,7 +610,7 @@ class ExtrusionRun:
 
         arr = self.eng.lmp.numpy.extract_fix("pastex_saavg", LMP_STYLE_ATOM, LMP_TYPE_ARRAY)
         n = self.eng.lmp.extract_setting("nlocal")
-        return np.array(arr[:n])[mask]
+        return np.array(arr[:n])[mask][:, :4]
 
     def _remove_extrudate(self) -> int:
         a, _ = self._paste_arrays()
@@ -659,9 +674,9 @@ class ExtrusionRun:
             return np.zeros((int(mask.sum()), 3))
         from lammps import LMP_STYLE_ATOM, LMP_TYPE_ARRAY
 
-        arr = self.eng.lmp.numpy.extract_compute("pastex_sh", LMP_STYLE_ATOM, LMP_TYPE_ARRAY)
+        arr = self.eng.lmp.numpy.extract_fix("pastex_saavg", LMP_STYLE_ATOM, LMP_TYPE_ARRAY)
         n = self.eng.lmp.extract_setting("nlocal")
-        return np.array(arr[:n])[mask][:, :3]
+        return np.array(arr[:n])[mask][:, 4:7]
 
     def _band_mean(self, f, region):
         vals = f[region]
@@ -709,17 +724,21 @@ class ExtrusionRun:
             for w in plan.warnings:
                 print(f"pastex extrusion: warning: {w}", flush=True)
         self.setup()
-        self.has_hydro = False
         (self.out / "fields").mkdir(exist_ok=True)
         n_int = case.run.intervals
         steps_per_interval = max(case.run.samples_per_interval,
                                  int(round(self.duration / plan.dt / n_int)))
         sub = max(1, steps_per_interval // case.run.samples_per_interval)
         steps_per_interval = sub * case.run.samples_per_interval
-        # per-atom stress averaged over each sub-interval (every step tallied);
+        # per-atom stress averaged over each sub-interval (10 samples: the
+        # per-atom virial costs a pair-loop surcharge on the steps it is tallied);
         # runs are whole sub-intervals, so each ends on an averaging step
-        self.eng.command(f"fix pastex_saavg pastex_paste ave/atom 1 {sub} {sub} "
-                         "c_pastex_sa[1] c_pastex_sa[2] c_pastex_sa[3] c_pastex_sa[4]")
+        every = max(1, sub // 10)
+        sub = every * max(1, sub // every)
+        steps_per_interval = sub * case.run.samples_per_interval
+        hydro = " c_pastex_sh[1] c_pastex_sh[2] c_pastex_sh[3]" if self.has_hydro else ""
+        self.eng.command(f"fix pastex_saavg pastex_paste ave/atom {every} {sub // every} {sub} "
+                         "c_pastex_sa[1] c_pastex_sa[2] c_pastex_sa[3] c_pastex_sa[4]" + hydro)
         dt = plan.dt
         avg_start = int(math.floor(case.run.average_from * n_int))
         frame_every = max(1, n_int // case.run.field_frames) if case.run.field_frames else 0
