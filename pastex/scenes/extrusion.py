@@ -123,6 +123,7 @@ class RunSection:
     average_from: float = param(0.5, "-", "mean fields and summary use intervals after this fraction of the run", lo=0, hi=1, hi_open=True)
     field_frames: int = param(10, "-", "field files (VTU) written over the run", lo=0)
     rate_estimate: float | None = param(None, "1/time", "characteristic die shear rate used to choose the particle mass (default: from the drive)", lo=0, lo_open=True, optional=True)
+    compaction_steps: int = param(20000, "-", "steps of the damped frictionless compaction that makes the billet (about 800 contact times)", lo=100)
 
 
 @dataclass(frozen=True)
@@ -559,19 +560,21 @@ class ExtrusionRun:
             ])
 
     def _compact(self, distance: float) -> None:
-        """Push the ram plate ``distance`` forward with damped frictional contacts."""
+        """Push the ram plate ``distance`` forward with damped frictionless contacts.
+
+        Frictionless, so the billet can reach any fill fraction below random
+        close packing; friction (and lubrication) switch on for production.
+        """
         case, eng = self.case, self.eng
         kn = case.contact.stiffness
         m = self.plan.density * math.pi * self.diam[0] ** 3 / 6.0
         t_c = math.pi * math.sqrt(0.5 * m / kn)
         dt = t_c / 25.0
         damp = 2.0 * math.sqrt(kn / (0.5 * m)) * 0.5 * m
-        kt = case.contact.model().tangential_stiffness
-        mu = case.contact.friction
         eng.commands([
             "pair_style granular",
-            f"pair_coeff * * hooke {kn:.17g} {damp:.17g} tangential linear_history "
-            f"{kt:.17g} 0.0 {mu:.17g} damping viscoelastic",
+            f"pair_coeff * * hooke {kn:.17g} {damp:.17g} tangential linear_nohistory "
+            "0.0 0.0 damping viscoelastic",
             f"pair_coeff {_WALL} {_WALL} hooke {kn:.17g} 0.0 tangential linear_nohistory 0.0 0.0",
             f"neigh_modify exclude type {_WALL} {_WALL}",
             f"neigh_modify exclude type {_WALL} {_RAM}",
@@ -580,8 +583,9 @@ class ExtrusionRun:
             "fix pastex_prep_nve pastex_paste nve/sphere",
             f"fix pastex_prep_drag pastex_paste viscous {m / (20.0 * t_c):.17g}",
         ])
-        # ~800 contact times: slow enough for the column to stay near equilibrium
-        steps = 20000
+        # ~800 contact times by default: slow enough for the column to stay
+        # near equilibrium
+        steps = case.run.compaction_steps
         v = distance / (steps * dt)
         eng.command(f"fix pastex_prep_move pastex_ram move linear {v:.17g} 0 0")
         eng.run(steps)
