@@ -189,7 +189,7 @@ class ExtrusionCase:
 # physics estimates used before the run
 
 #: relative viscosity assumed for the a priori rate estimate of the force drive
-_ETA_R_GUESS = 300.0
+_ETA_R_GUESS = 600.0
 
 
 def _mean_particle_volume(paste: PasteSection) -> float:
@@ -204,8 +204,8 @@ def characteristic_rate(case: ExtrusionCase) -> float:
 
     Ram drive: exact from continuity, ``V_die = V_ram W0/W``. Force drive: the
     drive pressure ``P_d = F n_box / (W0 depth)`` over an assumed paste
-    viscosity ``300 eta_f`` (the shear rate the die wall would see if the whole
-    drive pressure sheared a layer of one die width); it scales as F/eta_f,
+    viscosity ``600 eta_f`` (calibrated on the small die at phi ~ 0.57); it
+    scales as F/eta_f,
     so runs that differ only by F or eta_f get the same St.
     """
     if case.run.rate_estimate is not None:

@@ -1,0 +1,154 @@
+"""Regression tests of the uncoupled extrusion baseline on a small die (seed ch. 6).
+
+Small die (W0 = 24 d, barrel 36 d, W = 8 d, L = 8 d, depth 3 d), force drive,
+Case A physics (mu_p = 1, mu_w = 0, eta_f = 0.05) with kn = 1e3 (still hard:
+reduced rate < 1e-3) and h_min = 0.02 d_ij, h_max = 0.1 d_ij to keep a run
+near a minute. Runs are compared at equivalent times: the run length scales
+as eta_f / F, the time a hard viscous paste needs to move the same distance.
+Each run is shared by the tests that need it (module-scoped cache).
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from pastex.cli import main
+from pastex.scenes import extrusion, load_case
+
+BASE_DURATION = 8.0   # [time] at F = 1, eta_f = 0.05
+
+
+def case_data(force=1.0, viscosity=0.05, stiffness=1.0e3, wall_friction=0.0, seed=2,
+              duration=None, intervals=16):
+    if duration is None:
+        duration = BASE_DURATION * (viscosity / 0.05) / force
+    return {
+        "scene": "extrusion", "seed": seed,
+        "die": {"preset": "small", "wall_friction": wall_friction},
+        "paste": {"fill_fraction": 0.58},
+        "contact": {"stiffness": stiffness, "friction": 1.0},
+        "lubrication": {"viscosity": viscosity, "h_min": 0.02, "h_max": 0.1},
+        "drive": {"kind": "force", "force": force},
+        "run": {"duration": duration, "intervals": intervals, "average_from": 0.5,
+                "field_frames": 2, "compaction_steps": 8000},
+    }
+
+
+_cache = {}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    def get(name, **kw):
+        if name not in _cache:
+            out = tmp_path_factory.mktemp(name)
+            case = load_case(data=case_data(**kw))[1]
+            _cache[name] = extrusion.run(case, out, quiet=True)
+        return _cache[name]
+    return get
+
+
+def test_pressure_drop_linear_in_die_velocity(runs):
+    """Seed fig. 6.13: log-log slope of pressure drop vs die velocity is 1."""
+    levels = (0.5, 1.0, 2.0)
+    s = [runs(f"F{f}", force=f) for f in levels]
+    v = np.array([x["die_velocity"] for x in s])
+    p = np.array([x["pressure_drop_total"] for x in s])
+    assert np.all(v > 0) and np.all(p > 0)
+    slope = np.polyfit(np.log(v), np.log(p), 1)[0]
+    assert abs(slope - 1.0) <= 0.2, f"slope {slope:.3f} (v = {v}, dP = {p})"
+    # the hard-particle, viscous regime the seed requires
+    for x in s:
+        assert x["reduced_shear_rate"] < 1e-3 and x["stokes_number"] < 0.2
+
+
+def test_stiffness_independence(runs):
+    """Seed cases A and F: kn and 2 kn give the same die velocity (hard particles)."""
+    a, f = runs("F1.0", force=1.0), runs("kn2", force=1.0, stiffness=2.0e3)
+    assert f["die_velocity"] == pytest.approx(a["die_velocity"], rel=0.15)
+
+
+def test_viscosity_collapse(runs):
+    """Seed cases A and E: eta_f / 10 gives 10x the die velocity at the same drive
+    (same viscous number); the mass is free, so both runs have the same St and
+    reduced rate."""
+    a, e = runs("F1.0", force=1.0), runs("eta10", force=1.0, viscosity=0.005)
+    assert e["stokes_number"] == pytest.approx(a["stokes_number"], rel=0.3)
+    assert e["die_velocity"] == pytest.approx(10 * a["die_velocity"], rel=0.15)
+
+
+def test_entry_drop_dominates_and_wall_friction_raises_barrel_drop(runs):
+    """Seed section 6.3.2: the die-entry drop is the largest part; mu_w = 0.1
+    raises the barrel drop per unit die velocity over mu_w = 0 (cases A, B)."""
+    a = runs("F1.0", force=1.0)
+    assert a["pressure_drop_entry"] > a["pressure_drop_barrel"]
+    assert a["pressure_drop_entry"] > a["pressure_drop_die"]
+    b = runs("muw", force=1.0, wall_friction=0.1)
+    assert (b["pressure_drop_barrel"] / b["die_velocity"]
+            > a["pressure_drop_barrel"] / a["die_velocity"])
+
+
+def test_summary_keys_and_outputs(runs, tmp_path):
+    s = runs("F1.0", force=1.0)
+    for key in ("scene", "drive", "die_velocity", "barrel_velocity", "pressure_drop_total",
+                "pressure_drop_barrel", "pressure_drop_entry", "pressure_drop_die",
+                "static_zone_cells", "mean_volume_fraction", "extrudate_volume_fraction",
+                "steady", "n_particles", "steps", "wall_time_s"):
+        assert key in s
+    assert 0.3 < s["mean_volume_fraction"] < 0.7
+    assert s["hydrodynamic_split"] is True
+
+
+def _tiny(tmp_path, name, seed=4):
+    case = tmp_path / f"{name}.toml"
+    d = case_data(seed=seed, duration=0.4, intervals=4)
+    lines = ['scene = "extrusion"', f"seed = {seed}"]
+    for sec, vals in d.items():
+        if isinstance(vals, dict):
+            lines.append(f"[{sec}]")
+            for k, v in vals.items():
+                lines.append(f"{k} = {json.dumps(v)}")
+    case.write_text("\n".join(lines) + "\n")
+    return case
+
+
+def test_determinism_same_case_same_summary(tmp_path):
+    case = _tiny(tmp_path, "det")
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"out{k}"
+        assert main(["run", str(case), "--out", str(out), "--quiet"]) == 0
+        s = json.loads((out / "summary.json").read_text())
+        s.pop("wall_time_s")
+        outs.append(s)
+    assert outs[0] == outs[1]
+    assert (tmp_path / "out0" / "fields" / "mean.vtu").exists()
+    assert (tmp_path / "out0" / "timeseries.csv").read_text().startswith("time,particles")
+
+
+@pytest.mark.parametrize("over, key", [
+    ({"die": {"die_width": 30.0}}, "die.die_width"),
+    ({"die": {"die_length": 0.0}}, "die.die_length"),
+    ({"die": {"die_length": -3.0}}, "die.die_length"),
+    ({"drive": {"force": -1.0}}, "drive.force"),
+    ({"paste": {"fill_fraction": 0.66}}, "paste.fill_fraction"),
+    ({"drive": {"kind": "ram", "ram_stroke": 20.0}}, "drive.ram_stroke"),
+])
+def test_bad_input_names_key_and_leaves_nothing(tmp_path, capsys, over, key):
+    d = case_data()
+    for sec, vals in over.items():
+        d[sec].update(vals)
+    lines = ['scene = "extrusion"']
+    for sec, vals in d.items():
+        if isinstance(vals, dict):
+            lines.append(f"[{sec}]")
+            lines += [f"{k} = {json.dumps(v)}" for k, v in vals.items()]
+    case = tmp_path / "bad.toml"
+    case.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    assert main(["run", str(case), "--out", str(out), "--quiet"]) == 2
+    assert key in capsys.readouterr().err
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
