@@ -1,0 +1,39 @@
+"""Run an extrusion case over a grid of dies and ram velocities: ``pastex sweep SWEEP.toml --out DIR``.
+
+The sweep file names a ram-driven extrusion case (``case = "case.toml"`` or an
+inline ``[case]`` table) and a ``[sweep]`` table with ``die_lengths`` [d] and
+``ram_velocities`` [d/time] (optional ``workers``, ``replicates``,
+``pressure``). Points run in parallel, each into ``DIR/points/L{L}_V{V}/``;
+finished points are not rerun when the same command is repeated.
+``DIR/bb_data.csv`` (one row per finished point) is what ``pastex bb fit``
+reads. Exit code 3 if any point failed. See docs/sweep.md.
+"""
+
+from __future__ import annotations
+
+
+def add_arguments(parser):
+    parser.add_argument("sweep", help="sweep file (TOML)")
+    parser.add_argument("--out", required=True, help="sweep directory (an existing one is resumed)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="worker processes (default: [sweep] workers, else the core count)")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def run(args) -> int:
+    import sys
+
+    from pastex.sweep import load_sweep, run_sweep
+
+    sweep = load_sweep(args.sweep, workers=args.workers)
+    result = run_sweep(sweep, args.out, quiet=args.quiet)
+    if not args.quiet:
+        print(f"wrote {result.csv_path} ({len(result.rows)} of {len(sweep.points)} points; "
+              f"{len(result.ran)} run now, {len(result.reused)} reused)")
+    if result.failed:
+        for name, why in result.failed.items():
+            print(f"pastex sweep: point {name} failed: {why}", file=sys.stderr)
+        print(f"pastex sweep: {len(result.failed)} point(s) failed; repeat the command to "
+              "retry them (finished points are kept)", file=sys.stderr)
+        return 3
+    return 0

@@ -1,0 +1,614 @@
+"""Die/velocity sweeps of the extrusion scene, written as a Benbow-Bridgwater CSV.
+
+A sweep file (TOML) names an extrusion case (``case = "path.toml"`` or an
+inline ``[case]`` table) with the ram drive and a ``[sweep]`` grid of die land
+lengths and ram velocities (DESIGN section 7: dies of several L/W at shared
+velocity levels, so each velocity gives a Bagley line). Each grid point is
+the case with ``die.die_length``, ``drive.ram_velocity`` (and ``seed`` for a
+replicate) overridden, run in its own worker process into
+``DIR/points/L{L}_V{V}[_r{k}]/`` (written all-or-nothing, so a point
+directory with a ``summary.json`` is a finished point). The sweep:
+
+each point: build the case -> finished already? read its summary : run it in a
+worker -> (when a point finishes) rewrite ``DIR/bb_data.csv`` atomically ->
+print one progress line.
+
+A second call with the same sweep reads the finished points and runs only
+the missing (or failed) ones. ``bb_data.csv`` holds one row per finished
+point in the columns ``pastex bb fit`` reads (``die_width [-]``,
+``die_length [-]``, ``barrel_width [-]``, ``ram_velocity [-]``,
+``pressure [-]``, ``replicate``) plus columns it ignores (the other pressure
+measures, the measured die velocity, ``steady``, ``point_dir``...).
+Lengths are in d, velocities in d/time and pressures in the case's stress
+unit (all ``-`` to ``pastex bb fit``).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import io
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from pastex.errors import InputError, RunFailed
+
+#: ``[sweep] pressure`` choice -> (how to get it from a summary, what it is)
+PRESSURE_MEASURES = {
+    "die_entry": "pressure -tr(sigma)/3 in the barrel-end region, upstream of the die entry "
+                 "(summary pressure_drop_total - pressure_drop_barrel): the die's pressure "
+                 "without the barrel friction",
+    "die_entry_axial": "axial stress -sigma_xx in the barrel-end region (summary "
+                       "axial_stress_drop_total - axial_stress_drop_barrel)",
+    "ram": "ram force over the barrel cross-section (summary ram_pressure); includes the "
+           "barrel wall friction",
+}
+DEFAULT_PRESSURE = "die_entry"
+
+#: keys of the ``[sweep]`` table
+SWEEP_KEYS = ("die_lengths", "ram_velocities", "workers", "replicates", "pressure")
+
+_FORCE_REFUSED = ("drive.kind = 'force': a sweep needs the ram drive (drive.kind = \"ram\"), "
+                  "so every die shares the same velocity levels; a force-driven sweep gives "
+                  "each die its own velocities and would need interpolation to common "
+                  "velocities before Bagley lines")
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """One grid point of a sweep.
+
+    Attributes
+    ----------
+    index : int
+        Position in the grid (die length slowest, then velocity, then replicate).
+    die_length : float
+        Die land length L [d].
+    ram_velocity : float
+        Ram velocity [d/time].
+    replicate : int
+        Replicate number k (0-based) [-].
+    seed : int
+        Random seed of the run (case seed + k).
+    name : str
+        Directory name under ``DIR/points``.
+    case_data : dict
+        The full case as a TOML-like dict, every default filled in.
+    """
+
+    index: int
+    die_length: float
+    ram_velocity: float
+    replicate: int
+    seed: int
+    name: str
+    case_data: dict
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep file.
+
+    Attributes
+    ----------
+    case_data : dict
+        The base extrusion case, every default filled in.
+    die_lengths : tuple of float
+        Die land lengths [d].
+    ram_velocities : tuple of float
+        Ram velocities [d/time].
+    replicates : int
+        Runs per grid point, seeds case seed + 0, 1, ... [-].
+    workers : int
+        Worker processes [-].
+    pressure : str
+        Which pressure goes into the ``pressure`` column (a key of
+        :data:`PRESSURE_MEASURES`).
+    points : tuple of SweepPoint
+    source : str
+        Where the sweep came from (for the CSV comments).
+    warnings : tuple of str
+    """
+
+    case_data: dict
+    die_lengths: tuple
+    ram_velocities: tuple
+    replicates: int
+    workers: int
+    pressure: str
+    points: tuple
+    source: str = "sweep"
+    warnings: tuple = ()
+
+
+# ---------------------------------------------------------------------------
+# reading and validating
+
+
+def _positive_list(key: str, value) -> tuple:
+    if not isinstance(value, list):
+        raise InputError(f"{key} must be a list of positive numbers, got "
+                         f"{type(value).__name__} {value!r}")
+    if not value:
+        raise InputError(f"{key} is empty: give at least one value")
+    out = []
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise InputError(f"{key}[{i}] = {v!r} must be a number")
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"{key}[{i}] = {v!r} must be positive and finite")
+        out.append(float(v))
+    if len(set(out)) != len(out):
+        raise InputError(f"{key} lists a value twice ({value}): each level once "
+                         "(use [sweep] replicates for repeated runs)")
+    return tuple(out)
+
+
+def _positive_int(key: str, value) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise InputError(f"{key} = {value!r} must be a positive integer")
+    return value
+
+
+def point_name(die_length: float, ram_velocity: float, replicate: int | None = None) -> str:
+    """Directory name of a point: ``L{L}_V{V}`` or ``L{L}_V{V}_r{k}``."""
+    name = f"L{die_length:g}_V{ram_velocity:g}"
+    return name if replicate is None else f"{name}_r{replicate}"
+
+
+def load_sweep(path=None, data: dict | None = None, workers: int | None = None) -> Sweep:
+    """Read and validate a sweep file (or an already-parsed dict).
+
+    Parameters
+    ----------
+    path : path-like, optional
+        The sweep TOML; a relative ``case`` path is taken relative to it.
+    data : dict, optional
+        The parsed sweep instead of a file (a relative ``case`` path is then
+        taken relative to the working directory).
+    workers : int, optional
+        Overrides ``[sweep] workers``.
+
+    Returns
+    -------
+    Sweep
+
+    Raises
+    ------
+    InputError
+        Naming the key at fault: a missing or doubled case, a force-drive
+        case, empty or non-positive level lists, unknown keys, or a grid point
+        whose case is invalid.
+    """
+    from pastex.case import read_toml, to_dict
+    from pastex.scenes import load_case
+
+    base = Path(".")
+    source = "sweep"
+    if data is None:
+        if path is None:
+            raise InputError("no sweep file given")
+        data = read_toml(path)
+        base = Path(path).resolve().parent
+        source = str(path)
+    unknown = [k for k in data if k not in ("case", "sweep")]
+    if unknown:
+        raise InputError(f"unknown key {unknown[0]!r} in the sweep file; it accepts: case "
+                         "(a case file path or an inline [case] table), [sweep]")
+    if "case" not in data:
+        raise InputError("missing key 'case': give case = \"path/to/case.toml\" (relative to "
+                         "the sweep file) or an inline [case] table")
+    case_src = data["case"]
+    if isinstance(case_src, str):
+        case_path = Path(case_src)
+        if not case_path.is_absolute():
+            case_path = base / case_path
+        if not case_path.is_file():
+            raise InputError(f"case = {case_src!r}: file {str(case_path)!r} not found")
+        case_raw = read_toml(case_path)
+    elif isinstance(case_src, dict):
+        case_raw = case_src
+    else:
+        raise InputError(f"case must be a file path or a [case] table, got "
+                         f"{type(case_src).__name__} {case_src!r}")
+    if case_raw.get("scene") != "extrusion":
+        raise InputError(f"case: scene = {case_raw.get('scene')!r}: a sweep runs the "
+                         "extrusion scene (scene = \"extrusion\")")
+    try:
+        _, case = load_case(data=case_raw)
+    except InputError as exc:
+        raise InputError(f"case: {exc}") from None
+    if case.drive.kind != "ram":
+        raise InputError(f"case: {_FORCE_REFUSED}")
+    case_data = to_dict(case)
+
+    sweep = data.get("sweep")
+    if not isinstance(sweep, dict):
+        raise InputError("missing [sweep] table with die_lengths and ram_velocities")
+    for key in sweep:
+        if key not in SWEEP_KEYS:
+            raise InputError(f"unknown key sweep.{key}; [sweep] accepts: {', '.join(SWEEP_KEYS)}")
+    for key in ("die_lengths", "ram_velocities"):
+        if key not in sweep:
+            raise InputError(f"missing key sweep.{key}")
+    die_lengths = _positive_list("sweep.die_lengths", sweep["die_lengths"])
+    velocities = _positive_list("sweep.ram_velocities", sweep["ram_velocities"])
+    replicates = _positive_int("sweep.replicates", sweep.get("replicates", 1))
+    if workers is not None:
+        workers = _positive_int("--workers", workers)
+    else:
+        workers = _positive_int("sweep.workers", sweep.get("workers", os.cpu_count() or 1))
+    pressure = sweep.get("pressure", DEFAULT_PRESSURE)
+    if pressure not in PRESSURE_MEASURES:
+        raise InputError(f"sweep.pressure = {pressure!r} is not one of "
+                         f"{', '.join(PRESSURE_MEASURES)}")
+
+    warnings = []
+    if len(die_lengths) < 2:
+        warnings.append("sweep.die_lengths has one value: pastex bb fit needs two or more "
+                        "die lengths to separate the entry and land terms")
+    if len(velocities) < 2:
+        warnings.append("sweep.ram_velocities has one value: pastex bb fit needs two or more "
+                        "velocities")
+    if case.run.duration is not None:
+        warnings.append(f"case run.duration = {case.run.duration:g} is fixed: the ram then "
+                        "travels a different distance at each velocity (leave it unset to run "
+                        "each point over drive.ram_stroke)")
+
+    points = []
+    for i, length in enumerate(die_lengths):
+        for j, velocity in enumerate(velocities):
+            for k in range(replicates):
+                d = copy.deepcopy(case_data)
+                d["die"]["die_length"] = length
+                d["drive"]["ram_velocity"] = velocity
+                d["seed"] = case.seed + k
+                try:
+                    _, pcase = load_case(data=d)
+                except InputError as exc:
+                    raise InputError(f"sweep.die_lengths[{i}] = {length:g}, "
+                                     f"sweep.ram_velocities[{j}] = {velocity:g}: {exc}") from None
+                if (pcase.run.duration is not None
+                        and velocity * pcase.run.duration >= _max_stroke(pcase)):
+                    raise InputError(
+                        f"sweep.ram_velocities[{j}] = {velocity:g} with case run.duration = "
+                        f"{pcase.run.duration:g} moves the ram "
+                        f"{velocity * pcase.run.duration:g} d, into the entry region (at most "
+                        f"{_max_stroke(pcase):g} d): lower the velocity or the duration")
+                name = point_name(length, velocity, k if replicates > 1 else None)
+                points.append(SweepPoint(len(points), length, velocity, k, case.seed + k,
+                                         name, to_dict(pcase)))
+    return Sweep(case_data, die_lengths, velocities, replicates, workers, pressure,
+                 tuple(points), source, tuple(warnings))
+
+
+def _max_stroke(case) -> float:
+    g = case.die.geometry()
+    return g.barrel_length - g.barrel_width
+
+
+# ---------------------------------------------------------------------------
+# one point (runs in a worker process)
+
+
+def _init_worker() -> None:
+    """One thread per worker: the workers already fill the cores."""
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def run_point(case_data: dict, point_dir: str) -> dict:
+    """Run one point into ``point_dir`` (all-or-nothing) and return its summary.
+
+    Parameters
+    ----------
+    case_data : dict
+        The point's full extrusion case.
+    point_dir : str
+        Target directory; it appears only when the run finished.
+
+    Returns
+    -------
+    dict
+        The run's summary (as in ``summary.json``).
+    """
+    from pastex.output import RunDirectory
+    from pastex.scenes import load_case
+
+    mod, case = load_case(data=case_data)
+    with RunDirectory(point_dir, overwrite=True) as tmp:
+        (tmp / "case.json").write_text(json.dumps(case_data, indent=2) + "\n")
+        summary = mod.run(case, tmp, quiet=True)
+    return summary
+
+
+# ---------------------------------------------------------------------------
+# the CSV
+
+
+def point_pressure(summary: dict, measure: str) -> float:
+    """The pressure ``measure`` (a key of :data:`PRESSURE_MEASURES`) of a summary [stress]."""
+    def get(key):
+        v = summary.get(key)
+        return math.nan if v is None else float(v)
+
+    # total - barrel is the barrel-end value itself; entry + die would need the
+    # die-start region, which is empty for lands shorter than about W/2 + 1 d
+    if measure == "die_entry":
+        return get("pressure_drop_total") - get("pressure_drop_barrel")
+    if measure == "die_entry_axial":
+        return get("axial_stress_drop_total") - get("axial_stress_drop_barrel")
+    if measure == "ram":
+        return get("ram_pressure")
+    raise InputError(f"unknown pressure measure {measure!r}")
+
+
+def csv_row(point: SweepPoint, summary: dict, measure: str, point_dir: str) -> dict:
+    """One ``bb_data.csv`` row of a finished point.
+
+    The first six columns are those ``pastex bb fit`` reads; the others it
+    ignores. None of the extra names may be an alias of a bb column
+    (``die_velocity`` is one, hence ``die_velocity_measured``).
+    """
+    def get(key):
+        v = summary.get(key)
+        return math.nan if v is None else v
+
+    return {
+        "die_width [-]": float(get("die_width")),
+        "die_length [-]": float(get("die_length")),
+        "barrel_width [-]": float(get("barrel_width")),
+        "ram_velocity [-]": float(point.ram_velocity),
+        "pressure [-]": point_pressure(summary, measure),
+        "replicate": point.replicate,
+        "point": point.name,
+        "seed": point.seed,
+        "ram_pressure [-]": float(get("ram_pressure")),
+        "die_entry_pressure [-]": point_pressure(summary, "die_entry"),
+        "die_entry_axial_stress [-]": point_pressure(summary, "die_entry_axial"),
+        "pressure_drop_total [-]": float(get("pressure_drop_total")),
+        "pressure_drop_barrel [-]": float(get("pressure_drop_barrel")),
+        "pressure_drop_entry [-]": float(get("pressure_drop_entry")),
+        "pressure_drop_die [-]": float(get("pressure_drop_die")),
+        "die_velocity_measured [-]": float(get("die_velocity")),
+        "barrel_velocity [-]": float(get("barrel_velocity")),
+        "stokes_number [-]": float(get("stokes_number")),
+        "steady": bool(summary.get("steady", False)),
+        "wall_time_s": float(get("wall_time_s")),
+        "point_dir": point_dir,
+    }
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return "nan" if not math.isfinite(v) else f"{v:.10g}"
+    return str(v)
+
+
+def write_bb_csv(path, rows: list[dict], comments: list[str]) -> None:
+    """Write the sweep CSV atomically (temporary file in the same directory, then rename).
+
+    Parameters
+    ----------
+    path : path-like
+        Target CSV.
+    rows : list of dict
+        Same-keyed rows (:func:`csv_row`).
+    comments : list of str
+        ``#`` lines written before the header (``pastex bb fit`` skips them).
+    """
+    path = Path(path)
+    buf = io.StringIO()
+    for c in comments:
+        buf.write(f"# {c}\n")
+    if rows:
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(list(rows[0]))
+        for r in rows:
+            w.writerow([_fmt(v) for v in r.values()])
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(buf.getvalue())
+    os.replace(tmp, path)
+
+
+# ---------------------------------------------------------------------------
+# the sweep
+
+
+@dataclass
+class SweepResult:
+    """What a sweep did.
+
+    Attributes
+    ----------
+    csv_path : Path
+        ``DIR/bb_data.csv``.
+    rows : list of dict
+        The CSV rows (finished points with a usable pressure).
+    ran, reused : list of str
+        Points run in this call, and points read from an earlier one.
+    failed : dict
+        Point name -> why it failed.
+    skipped : dict
+        Point name -> why a finished point has no CSV row (no positive pressure).
+    unsteady : list of str
+        Finished points whose flow was not steady over the averaging window.
+    """
+
+    csv_path: Path
+    rows: list
+    ran: list
+    reused: list
+    failed: dict
+    skipped: dict
+    unsteady: list
+
+
+def _same_case(stored: dict, wanted: dict) -> bool:
+    return json.loads(json.dumps(stored)) == json.loads(json.dumps(wanted))
+
+
+def _hms(seconds: float) -> str:
+    from pastex.output import _hms as hms
+
+    return hms(seconds)
+
+
+def run_sweep(sweep: Sweep, out_dir, quiet: bool = False, log=None) -> SweepResult:
+    """Run (or resume) a sweep into ``out_dir``.
+
+    Each point runs in its own process (spawn start method: LAMMPS and MPI
+    state must not be inherited through fork); ``sweep.workers`` at a time.
+    A point whose ``points/NAME/summary.json`` exists is read, not rerun; its
+    stored ``case.json`` must be the point's case (else InputError: the
+    directory belongs to another sweep). ``bb_data.csv`` is rewritten
+    atomically after every finished point.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        From :func:`load_sweep`.
+    out_dir : path-like
+        Sweep directory (created; an existing one is resumed).
+    quiet : bool
+        No progress lines.
+    log : file-like, optional
+        Where progress lines go (default stderr).
+
+    Returns
+    -------
+    SweepResult
+        Failed points are recorded there (and as ``#`` lines in the CSV), not
+        raised: the caller decides the exit code.
+    """
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    log = log or sys.stderr
+
+    def say(msg):
+        if not quiet:
+            print(f"pastex sweep: {msg}", file=log, flush=True)
+
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {str(out)!r} exists and is not a directory")
+    points_dir = out / "points"
+    points_dir.mkdir(parents=True, exist_ok=True)
+
+    summaries: dict[str, dict] = {}
+    todo = []
+    for p in sweep.points:
+        pdir = points_dir / p.name
+        sfile = pdir / "summary.json"
+        if sfile.is_file():
+            cfile = pdir / "case.json"
+            stored = json.loads(cfile.read_text()) if cfile.is_file() else None
+            if stored is None or not _same_case(stored, p.case_data):
+                raise InputError(f"{pdir} holds a run of a different case (case.json differs "
+                                 "from this sweep's point): use another --out directory")
+            summaries[p.name] = json.loads(sfile.read_text())
+        else:
+            todo.append(p)
+    reused = list(summaries)
+    spec = {"source": sweep.source, "case": sweep.case_data,
+            "die_lengths": list(sweep.die_lengths), "ram_velocities": list(sweep.ram_velocities),
+            "replicates": sweep.replicates, "pressure": sweep.pressure,
+            "points": [p.name for p in sweep.points]}
+    (out / "sweep.json").write_text(json.dumps(spec, indent=2) + "\n")
+
+    failed: dict[str, str] = {}
+    csv_path = out / "bb_data.csv"
+
+    def rows_and_notes():
+        rows, skipped, unsteady = [], {}, []
+        for p in sweep.points:
+            s = summaries.get(p.name)
+            if s is None:
+                continue
+            row = csv_row(p, s, sweep.pressure, f"points/{p.name}")
+            if not (math.isfinite(row["pressure [-]"]) and row["pressure [-]"] > 0):
+                skipped[p.name] = (f"{sweep.pressure} pressure {row['pressure [-]']:.4g} is "
+                                   "not positive (no flow through the die?)")
+                continue
+            if not row["steady"]:
+                unsteady.append(p.name)
+            rows.append(row)
+        return rows, skipped, unsteady
+
+    def write():
+        rows, skipped, unsteady = rows_and_notes()
+        comments = [f"pastex sweep {sweep.source}: {len(rows)} of {len(sweep.points)} points; "
+                    "lengths [d], velocities [d/time], pressures [case stress unit]",
+                    f"pressure = {sweep.pressure}: {PRESSURE_MEASURES[sweep.pressure]}",
+                    "fit: pastex bb fit bb_data.csv --model 4 (ram_velocity is converted to the "
+                    "die-land velocity by W0/W)"]
+        comments += [f"failed {n}: {m}" for n, m in failed.items()]
+        comments += [f"skipped {n}: {m}" for n, m in skipped.items()]
+        comments += [f"not steady {n}" for n in unsteady]
+        write_bb_csv(csv_path, rows, comments)
+        return rows, skipped, unsteady
+
+    for w in sweep.warnings:
+        say(f"warning: {w}")
+    n_total = len(sweep.points)
+    if reused:
+        say(f"{len(reused)} of {n_total} points already finished in {points_dir}: not rerun")
+    write()
+    ran: list[str] = []
+    if todo:
+        workers = min(sweep.workers, len(todo))
+        say(f"running {len(todo)} point(s) on {workers} worker(s)")
+        t0 = time.perf_counter()
+        done_count = len(reused)
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                    initializer=_init_worker) as pool:
+            futures = {}
+            for p in todo:
+                fut = pool.submit(run_point, p.case_data, str(points_dir / p.name))
+                futures[fut] = p
+            try:
+                for fut in cf.as_completed(futures):
+                    p = futures[fut]
+                    done_count += 1
+                    try:
+                        summaries[p.name] = fut.result()
+                        ran.append(p.name)
+                        status = "done"
+                    except cf.process.BrokenProcessPool as exc:
+                        failed[p.name] = f"worker process died ({exc})"
+                        status = "FAILED"
+                    except RunFailed as exc:
+                        failed[p.name] = str(exc)
+                        status = "FAILED"
+                    except Exception as exc:  # a worker's LAMMPS error, reported per point
+                        failed[p.name] = f"{type(exc).__name__}: {exc}"
+                        status = "FAILED"
+                    write()
+                    elapsed = time.perf_counter() - t0
+                    finished_here = done_count - len(reused)
+                    eta = elapsed * (n_total - done_count) / finished_here
+                    if status == "done":
+                        s = summaries[p.name]
+                        note = (f"P = {point_pressure(s, sweep.pressure):.4g}, "
+                                f"{'steady' if s.get('steady') else 'NOT steady'}, "
+                                f"run {_hms(float(s.get('wall_time_s') or 0.0))}")
+                    else:
+                        note = failed[p.name]
+                    say(f"point {done_count}/{n_total} {p.name} {status} ({note}); "
+                        f"elapsed {_hms(elapsed)}, ETA {_hms(eta)}")
+            except KeyboardInterrupt:
+                for fut in futures:
+                    fut.cancel()
+                raise
+    rows, skipped, unsteady = write()
+    for n, m in skipped.items():
+        say(f"warning: {n} has no CSV row: {m}")
+    if unsteady:
+        say(f"warning: not steady over the averaging window: {', '.join(unsteady)}")
+    return SweepResult(csv_path, rows, ran, reused, failed, skipped, unsteady)
