@@ -1,4 +1,6 @@
-"""Run an extrusion case over a grid of dies and ram velocities: ``pastex sweep SWEEP.toml --out DIR``.
+"""Run an extrusion case over a grid of dies and ram velocities.
+
+``pastex sweep SWEEP.toml --out DIR``.
 
 The sweep file names a ram-driven extrusion case (``case = "case.toml"`` or an
 inline ``[case]`` table) and a ``[sweep]`` table with ``die_lengths`` [d] and
