@@ -1,9 +1,13 @@
 """Regression tests of the uncoupled extrusion baseline on a small die (seed ch. 6).
 
 Small die (W0 = 24 d, barrel 36 d, W = 8 d, L = 8 d, depth 3 d), force drive,
-Case A physics (mu_p = 1, mu_w = 0, eta_f = 0.05) with kn = 1e3 (still hard:
-reduced rate < 1e-3) and h_min = 0.02 d_ij, h_max = 0.1 d_ij to keep a run
-near a minute. Runs are compared at equivalent times: the run length scales
+seed Case C physics (mu_p = 0.1, mu_w = 0, eta_f = 0.05; Case D adds
+mu_w = 0.1) with kn = 1e3 (still hard: reduced rate < 1e-3) and
+h_min = 0.02 d_ij, h_max = 0.1 d_ij to keep a run near a minute or two. With
+mu_p = 1 (Case A) the paste compacted by the drive jams on this small die
+within the CI budget (yield-stress behaviour, as the seed notes for
+precompacted pastes), so the CI set uses the low-friction cases the seed also
+reports linear. Runs are compared at equivalent times: the run length scales
 as eta_f / F, the time a hard viscous paste needs to move the same distance.
 Each run is shared by the tests that need it (module-scoped cache).
 """
@@ -27,8 +31,8 @@ def case_data(force=1.0, viscosity=0.05, stiffness=1.0e3, wall_friction=0.0, see
     return {
         "scene": "extrusion", "seed": seed,
         "die": {"preset": "small", "wall_friction": wall_friction},
-        "paste": {"fill_fraction": 0.58},
-        "contact": {"stiffness": stiffness, "friction": 1.0},
+        "paste": {"fill_fraction": 0.55},
+        "contact": {"stiffness": stiffness, "friction": 0.1},
         "lubrication": {"viscosity": viscosity, "h_min": 0.02, "h_max": 0.1},
         "drive": {"kind": "force", "force": force},
         "run": {"duration": duration, "intervals": intervals, "average_from": 0.5,
@@ -62,6 +66,23 @@ def test_pressure_drop_linear_in_die_velocity(runs):
     # the hard-particle, viscous regime the seed requires
     for x in s:
         assert x["reduced_shear_rate"] < 1e-3 and x["stokes_number"] < 0.2
+
+
+def test_mass_conservation_at_steady_state(runs):
+    """Seed fig. 6.4b: the solid volume flux through barrel and die is the same
+    at steady state, phi_b V_b W0 = phi_d V_d W (10%). The seed's form
+    V_die/V_barrel = W0/W assumes phi_d = phi_b; here the paste dilates in the
+    short die (phi ~ 0.62 -> 0.5), so the velocity ratio exceeds W0/W by the
+    dilation, which the test measures and bounds."""
+    s = runs("F2.0", force=2.0)
+    assert s["steady"], s["steady_detail"]
+    w0w = s["barrel_width"] / s["die_width"]
+    flux_ratio = (s["barrel_volume_fraction"] * s["barrel_velocity"] * w0w
+                  / (s["die_volume_fraction"] * s["die_velocity"]))
+    assert flux_ratio == pytest.approx(1.0, rel=0.10)
+    dilation = s["barrel_volume_fraction"] / s["die_volume_fraction"]
+    assert s["die_velocity"] / s["barrel_velocity"] == pytest.approx(w0w * dilation, rel=0.10)
+    assert 1.0 <= dilation < 1.35
 
 
 def test_stiffness_independence(runs):

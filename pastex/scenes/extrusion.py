@@ -704,17 +704,20 @@ class ExtrusionRun:
         return out
 
     def velocities(self, fields, x_start) -> dict:
-        """Barrel and die velocities (volume-weighted cell means) [d/time]."""
+        """Barrel and die velocities and volume fractions (volume-weighted) [d/time, -]."""
         g = self.geom
         c = self.locator.centers
         phi = np.nan_to_num(fields["volume_fraction"])
         vx = np.nan_to_num(fields["velocity"][:, 0])
         w = phi * self.locator.areas
+        out = {}
         barrel = (c[:, 0] > x_start) & (c[:, 0] < g.x_entry - 0.5 * g.barrel_width)
-        die = self.reg_die
-        vb = float((w * vx)[barrel].sum() / w[barrel].sum()) if w[barrel].sum() > 0 else math.nan
-        vd = float((w * vx)[die].sum() / w[die].sum()) if w[die].sum() > 0 else math.nan
-        return {"barrel_velocity": vb, "die_velocity": vd}
+        for name, reg in (("barrel", barrel), ("die", self.reg_die)):
+            ws = w[reg].sum()
+            out[f"{name}_velocity"] = float((w * vx)[reg].sum() / ws) if ws > 0 else math.nan
+            area = self.locator.areas[reg].sum()
+            out[f"{name}_volume_fraction"] = float(ws / area) if area > 0 else math.nan
+        return out
 
     # -- main loop ------------------------------------------------------------
     def execute(self) -> dict:
@@ -853,6 +856,11 @@ class ExtrusionRun:
         eta = case.lubrication.viscosity
         out["die_shear_rate"] = gdot
         out["stokes_number"] = plan.density * abs(gdot) / eta
+        if out["stokes_number"] > case.time.stokes_max and not self.quiet:
+            print(f"pastex extrusion: warning: measured St = {out['stokes_number']:.3g} above "
+                  f"time.stokes_max = {case.time.stokes_max:g} (the rate estimate was low): "
+                  "set run.rate_estimate to the measured die_shear_rate "
+                  f"{gdot:.4g} to rerun at the bound", flush=True)
         out["reduced_shear_rate"] = abs(gdot) / math.sqrt(case.contact.stiffness / plan.density)
         p_die = out["pressure_drop_die"]
         out["viscous_number"] = eta * abs(gdot) / p_die if p_die and p_die > 0 else math.nan
