@@ -214,9 +214,9 @@ def plan_time_step(diameters, contact: ContactModel, lubrication: LubricationMod
     gdot_hat = rate * d / math.sqrt(contact.stiffness / (density * d))
     eta_hat = eta / math.sqrt(contact.stiffness * density * d)
     warns = []
-    if st > 0.1:
+    if st > 0.1 * (1 + 1e-9):
         warns.append(f"St = {st:.3g} > 0.1: particle inertia is not negligible")
-    if gdot_hat > 1e-3:
+    if gdot_hat > 1e-3 * (1 + 1e-9):
         warns.append(f"reduced shear rate {gdot_hat:.3g} > 1e-3: particles are not "
                      "hard (overlaps may exceed 0.01 d); lower the rate or raise kn")
     return TimeStepPlan(
