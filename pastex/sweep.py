@@ -296,10 +296,23 @@ def _max_stroke(case) -> float:
 # one point (runs in a worker process)
 
 
-def _init_worker() -> None:
-    """One thread per worker: the workers already fill the cores."""
+def _init_worker(parent_pid: int) -> None:
+    """One thread per worker (the workers already fill the cores), and exit with the sweep.
+
+    A worker whose sweep process was killed would run its point to the end
+    as an orphan; a daemon thread ends it within a few seconds instead.
+    """
+    import threading
+
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+
+    def watch():
+        while os.getppid() == parent_pid:
+            time.sleep(2.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="pastex-sweep-parent-watch").start()
 
 
 def run_point(case_data: dict, point_dir: str) -> dict:
@@ -567,7 +580,8 @@ def run_sweep(sweep: Sweep, out_dir, quiet: bool = False, log=None) -> SweepResu
         t0 = time.perf_counter()
         done_count = len(reused)
         with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                    initializer=_init_worker) as pool:
+                                    initializer=_init_worker,
+                                    initargs=(os.getpid(),)) as pool:
             futures = {}
             for p in todo:
                 fut = pool.submit(run_point, p.case_data, str(points_dir / p.name))
