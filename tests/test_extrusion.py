@@ -2,7 +2,7 @@
 
 Small die (W0 = 24 d, barrel 36 d, W = 8 d, L = 8 d, depth 3 d), force drive,
 seed Case C physics (mu_p = 0.1, mu_w = 0, eta_f = 0.05; Case D adds
-mu_w = 0.1) with kn = 1e3 (still hard: reduced rate < 1e-3) and
+mu_w = 0.1) with kn = 2e3 (hard: reduced rate < 1e-3) and
 h_min = 0.02 d_ij, h_max = 0.1 d_ij to keep a run near a minute or two. With
 mu_p = 1 (Case A) the paste compacted by the drive jams on this small die
 within the CI budget (yield-stress behaviour, as the seed notes for
@@ -24,14 +24,14 @@ from pastex.scenes import extrusion, load_case
 BASE_DURATION = 8.0   # [time] at F = 1, eta_f = 0.05
 
 
-def case_data(force=1.0, viscosity=0.05, stiffness=1.0e3, wall_friction=0.0, seed=2,
+def case_data(force=1.0, viscosity=0.05, stiffness=2.0e3, wall_friction=0.0, seed=2,
               duration=None, intervals=16):
     if duration is None:
         duration = BASE_DURATION * (viscosity / 0.05) / force
     return {
         "scene": "extrusion", "seed": seed,
         "die": {"preset": "small", "wall_friction": wall_friction},
-        "paste": {"fill_fraction": 0.55},
+        "paste": {"fill_fraction": 0.62},
         "contact": {"stiffness": stiffness, "friction": 0.1},
         "lubrication": {"viscosity": viscosity, "h_min": 0.02, "h_max": 0.1},
         "drive": {"kind": "force", "force": force},
@@ -74,7 +74,7 @@ def test_mass_conservation_at_steady_state(runs):
     V_die/V_barrel = W0/W assumes phi_d = phi_b; here the paste dilates in the
     short die (phi ~ 0.62 -> 0.5), so the velocity ratio exceeds W0/W by the
     dilation, which the test measures and bounds."""
-    s = runs("F2.0", force=2.0)
+    s = runs("F1.0", force=1.0)
     assert s["steady"], s["steady_detail"]
     w0w = s["barrel_width"] / s["die_width"]
     flux_ratio = (s["barrel_volume_fraction"] * s["barrel_velocity"] * w0w
@@ -87,7 +87,7 @@ def test_mass_conservation_at_steady_state(runs):
 
 def test_stiffness_independence(runs):
     """Seed cases A and F: kn and 2 kn give the same die velocity (hard particles)."""
-    a, f = runs("F1.0", force=1.0), runs("kn2", force=1.0, stiffness=2.0e3)
+    a, f = runs("F1.0", force=1.0), runs("kn2", force=1.0, stiffness=4.0e3)
     assert f["die_velocity"] == pytest.approx(a["die_velocity"], rel=0.15)
 
 
@@ -155,6 +155,7 @@ def test_determinism_same_case_same_summary(tmp_path):
     ({"die": {"die_length": -3.0}}, "die.die_length"),
     ({"drive": {"force": -1.0}}, "drive.force"),
     ({"paste": {"fill_fraction": 0.66}}, "paste.fill_fraction"),
+    ({"die": {"die_width": 4.0}}, "die.die_width"),
     ({"drive": {"kind": "ram", "ram_stroke": 20.0}}, "drive.ram_stroke"),
 ])
 def test_bad_input_names_key_and_leaves_nothing(tmp_path, capsys, over, key):

@@ -36,7 +36,11 @@ def run(args) -> int:
         summary = mod.run(case, tmp, quiet=args.quiet)
     if not args.quiet:
         keys = [k for k in ("relative_viscosity", "contact_shear_fraction", "stress_ratio",
-                            "particle_pressure", "steps", "wall_time_s") if k in summary]
-        print("  ".join(f"{k} = {summary[k]:.4g}" for k in keys))
-        print(f"wrote {out}/summary.json, timeseries.csv")
+                            "particle_pressure", "die_velocity", "barrel_velocity",
+                            "pressure_drop_total", "pressure_drop_entry", "ram_pressure",
+                            "stokes_number", "steady", "steps", "wall_time_s") if k in summary]
+        print("  ".join(f"{k} = {summary[k]:.4g}" if isinstance(summary[k], float)
+                        else f"{k} = {summary[k]}" for k in keys))
+        print(f"wrote {out}/summary.json, timeseries.csv" +
+              (", profiles.csv, fields/ (pastex plot draws them)" if "die_velocity" in summary else ""))
     return 0
