@@ -68,13 +68,17 @@ def test_pressure_drop_linear_in_die_velocity(runs):
         assert x["reduced_shear_rate"] < 1e-3 and x["stokes_number"] < 0.2
 
 
+@pytest.mark.validation
 def test_mass_conservation_at_steady_state(runs):
-    """Seed fig. 6.4b: the solid volume flux through barrel and die is the same
-    at steady state, phi_b V_b W0 = phi_d V_d W (10%). The seed's form
-    V_die/V_barrel = W0/W assumes phi_d = phi_b; here the paste dilates in the
-    short die (phi ~ 0.62 -> 0.5), so the velocity ratio exceeds W0/W by the
-    dilation, which the test measures and bounds."""
-    s = runs("F1.0", force=1.0)
+    """Seed fig. 6.4b: at steady state the solid volume flux through barrel and
+    die is the same, phi_b V_b W0 = phi_d V_d W (10%), and V_die/V_barrel =
+    W0/W (10%) where the paste does not dilate (phi_d = phi_b).
+
+    Long (behind ``-m validation``): steady state on this die takes several
+    die transits, L / V_die ~ 20 time units each; the CI runs (8 time units)
+    are still draining the pre-filled die (flux ratio ~0.75 measured).
+    """
+    s = runs("steady", force=1.0, duration=100.0, intervals=40)
     assert s["steady"], s["steady_detail"]
     w0w = s["barrel_width"] / s["die_width"]
     flux_ratio = (s["barrel_volume_fraction"] * s["barrel_velocity"] * w0w
@@ -82,7 +86,7 @@ def test_mass_conservation_at_steady_state(runs):
     assert flux_ratio == pytest.approx(1.0, rel=0.10)
     dilation = s["barrel_volume_fraction"] / s["die_volume_fraction"]
     assert s["die_velocity"] / s["barrel_velocity"] == pytest.approx(w0w * dilation, rel=0.10)
-    assert 1.0 <= dilation < 1.35
+    assert s["die_velocity"] / s["barrel_velocity"] == pytest.approx(w0w, rel=0.10)
 
 
 def test_stiffness_independence(runs):
