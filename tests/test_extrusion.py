@@ -2,7 +2,9 @@
 
 Small die (W0 = 24 d, barrel 36 d, W = 8 d, L = 8 d, depth 3 d), force drive,
 seed Case C physics (mu_p = 0.1, mu_w = 0, eta_f = 0.05; Case D adds
-mu_w = 0.1) with kn = 2e3 (hard: reduced rate < 1e-3) and
+mu_w = 0.1) with the seed's kn = 1e4 (hard: reduced rate <= 3e-4; with
+kn = 2e3 the reduced rate reached 8e-4 at the highest drive and the
+pressure-velocity slope fell to 0.78) and
 h_min = 0.02 d_ij, h_max = 0.1 d_ij to keep a run near a minute or two. With
 mu_p = 1 (Case A) the paste compacted by the drive jams on this small die
 within the CI budget (yield-stress behaviour, as the seed notes for
@@ -24,7 +26,7 @@ from pastex.scenes import extrusion, load_case
 BASE_DURATION = 8.0   # [time] at F = 1, eta_f = 0.05
 
 
-def case_data(force=1.0, viscosity=0.05, stiffness=2.0e3, wall_friction=0.0, seed=2,
+def case_data(force=1.0, viscosity=0.05, stiffness=1.0e4, wall_friction=0.0, seed=2,
               duration=None, intervals=16):
     if duration is None:
         duration = BASE_DURATION * (viscosity / 0.05) / force
@@ -91,7 +93,7 @@ def test_mass_conservation_at_steady_state(runs):
 
 def test_stiffness_independence(runs):
     """Seed cases A and F: kn and 2 kn give the same die velocity (hard particles)."""
-    a, f = runs("F1.0", force=1.0), runs("kn2", force=1.0, stiffness=4.0e3)
+    a, f = runs("F1.0", force=1.0), runs("kn2", force=1.0, stiffness=2.0e4)
     assert f["die_velocity"] == pytest.approx(a["die_velocity"], rel=0.15)
 
 
