@@ -245,6 +245,16 @@ def _rows(a):
     return np.atleast_2d(np.asarray(a, dtype=float))
 
 
+def _pair_geometry(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j):
+    """Pair arrays as (N, 3) / (N,) floats, centre distance r and unit normal n (j to i)."""
+    x_i, x_j, v_i, v_j, w_i, w_j = map(_rows, (x_i, x_j, v_i, v_j, w_i, w_j))
+    a_i = np.atleast_1d(np.asarray(a_i, dtype=float))
+    a_j = np.atleast_1d(np.asarray(a_j, dtype=float))
+    rij = x_i - x_j
+    r = np.linalg.norm(rij, axis=1)
+    return x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, r, rij / r[:, None]
+
+
 def lubrication_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, viscosity: float,
                        h_min: float, h_max: float, kind: str = "full"):
     """Lubrication force and torques of pairs, vectorised over pairs.
@@ -272,12 +282,8 @@ def lubrication_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, viscosity: float,
     torque_i, torque_j : ndarray, shape (N, 3)
         Torques on i and j [force length].
     """
-    x_i, x_j, v_i, v_j, w_i, w_j = map(_rows, (x_i, x_j, v_i, v_j, w_i, w_j))
-    a_i = np.atleast_1d(np.asarray(a_i, dtype=float))
-    a_j = np.atleast_1d(np.asarray(a_j, dtype=float))
-    rij = x_i - x_j
-    r = np.linalg.norm(rij, axis=1)
-    n = rij / r[:, None]
+    x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, r, n = _pair_geometry(
+        x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j)
     h = r - a_i - a_j
     res = resistances(a_i, a_j, h, h_min, h_max, kind)
     lev_i = res.lever_i[:, None]
@@ -331,12 +337,8 @@ def contact_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, stiffness: float,
     history : ndarray, shape (N, 3)
         Tangential displacement after the step [length].
     """
-    x_i, x_j, v_i, v_j, w_i, w_j = map(_rows, (x_i, x_j, v_i, v_j, w_i, w_j))
-    a_i = np.atleast_1d(np.asarray(a_i, dtype=float))
-    a_j = np.atleast_1d(np.asarray(a_j, dtype=float))
-    rij = x_i - x_j
-    r = np.linalg.norm(rij, axis=1)
-    n = rij / r[:, None]
+    x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, r, n = _pair_geometry(
+        x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j)
     delta = a_i + a_j - r
     touching = delta > 0.0
     f_n = stiffness * np.where(touching, delta, 0.0)
