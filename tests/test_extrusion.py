@@ -5,7 +5,16 @@ seed Case C physics (mu_p = 0.1, mu_w = 0, eta_f = 0.05; Case D adds
 mu_w = 0.1) with the seed's kn = 1e4 (hard: reduced rate <= 3e-4; with
 kn = 2e3 the reduced rate reached 8e-4 at the highest drive and the
 pressure-velocity slope fell to 0.78) and
-h_min = 0.02 d_ij, h_max = 0.1 d_ij to keep a run near a minute or two. With
+h_min = 0.02 d_ij, h_max = 0.1 d_ij to keep a run near a minute or two.
+
+Scatter: at the CI length (8 time units at F = 1) the die velocity averaged
+over the second half of a run scatters by 15-20% between runs that should
+agree (measured: the eta_f/10 run, whose equations map exactly onto the base
+run by a time rescaling, came out 19% slower; kn and 2 kn differed by 16%):
+the trajectories are chaotic and the averaging window spans less than one die
+transit. So the comparisons with the seed's 15% tolerances are validation
+runs (``-m validation``), 8 times longer; CI checks what one short run shows
+robustly, determinism and input errors. With
 mu_p = 1 (Case A) the paste compacted by the drive jams on this small die
 within the CI budget (yield-stress behaviour, as the seed notes for
 precompacted pastes), so the CI set uses the low-friction cases the seed also
@@ -23,13 +32,16 @@ import pytest
 from pastex.cli import main
 from pastex.scenes import extrusion, load_case
 
-BASE_DURATION = 8.0   # [time] at F = 1, eta_f = 0.05
+BASE_DURATION = 8.0   # [time] at F = 1, eta_f = 0.05 (CI runs)
+LONG = 8.0            # validation runs are this many times longer
 
 
 def case_data(force=1.0, viscosity=0.05, stiffness=1.0e4, wall_friction=0.0, seed=2,
-              duration=None, intervals=16):
+              duration=None, intervals=16, long=False):
     if duration is None:
-        duration = BASE_DURATION * (viscosity / 0.05) / force
+        duration = BASE_DURATION * (viscosity / 0.05) / force * (LONG if long else 1.0)
+    if long:
+        intervals *= 4
     return {
         "scene": "extrusion", "seed": seed,
         "die": {"preset": "small", "wall_friction": wall_friction},
@@ -56,10 +68,11 @@ def runs(tmp_path_factory):
     return get
 
 
+@pytest.mark.validation
 def test_pressure_drop_linear_in_die_velocity(runs):
     """Seed fig. 6.13: log-log slope of pressure drop vs die velocity is 1."""
     levels = (0.5, 1.0, 2.0)
-    s = [runs(f"F{f}", force=f) for f in levels]
+    s = [runs(f"longF{f}", force=f, long=True) for f in levels]
     v = np.array([x["die_velocity"] for x in s])
     p = np.array([x["pressure_drop_total"] for x in s])
     assert np.all(v > 0) and np.all(p > 0)
@@ -80,7 +93,7 @@ def test_mass_conservation_at_steady_state(runs):
     die transits, L / V_die ~ 20 time units each; the CI runs (8 time units)
     are still draining the pre-filled die (flux ratio ~0.75 measured).
     """
-    s = runs("steady", force=1.0, duration=100.0, intervals=40)
+    s = runs("longF1.0", force=1.0, long=True)
     assert s["steady"], s["steady_detail"]
     w0w = s["barrel_width"] / s["die_width"]
     flux_ratio = (s["barrel_volume_fraction"] * s["barrel_velocity"] * w0w
@@ -91,30 +104,50 @@ def test_mass_conservation_at_steady_state(runs):
     assert s["die_velocity"] / s["barrel_velocity"] == pytest.approx(w0w, rel=0.10)
 
 
+@pytest.mark.validation
 def test_stiffness_independence(runs):
     """Seed cases A and F: kn and 2 kn give the same die velocity (hard particles)."""
-    a, f = runs("F1.0", force=1.0), runs("kn2", force=1.0, stiffness=2.0e4)
+    a, f = runs("longF1.0", force=1.0, long=True), runs("longkn2", force=1.0, stiffness=2.0e4, long=True)
     assert f["die_velocity"] == pytest.approx(a["die_velocity"], rel=0.15)
 
 
+@pytest.mark.validation
 def test_viscosity_collapse(runs):
     """Seed cases A and E: eta_f / 10 gives 10x the die velocity at the same drive
     (same viscous number); the mass is free, so both runs have the same St and
     reduced rate."""
-    a, e = runs("F1.0", force=1.0), runs("eta10", force=1.0, viscosity=0.005)
+    a, e = runs("longF1.0", force=1.0, long=True), runs("longeta10", force=1.0, viscosity=0.005, long=True)
     assert e["stokes_number"] == pytest.approx(a["stokes_number"], rel=0.3)
     assert e["die_velocity"] == pytest.approx(10 * a["die_velocity"], rel=0.15)
 
 
+@pytest.mark.validation
 def test_entry_drop_dominates_and_wall_friction_raises_barrel_drop(runs):
     """Seed section 6.3.2: the die-entry drop is the largest part; mu_w = 0.1
     raises the barrel drop per unit die velocity over mu_w = 0 (cases A, B)."""
-    a = runs("F1.0", force=1.0)
+    a = runs("longF1.0", force=1.0, long=True)
     assert a["pressure_drop_entry"] > a["pressure_drop_barrel"]
     assert a["pressure_drop_entry"] > a["pressure_drop_die"]
-    b = runs("muw", force=1.0, wall_friction=0.1)
+    b = runs("longmuw", force=1.0, wall_friction=0.1, long=True)
     assert (b["pressure_drop_barrel"] / b["die_velocity"]
             > a["pressure_drop_barrel"] / a["die_velocity"])
+
+
+def test_short_run_flows_through_the_die(runs):
+    """What one CI-length run shows robustly: the paste flows, faster in the
+    die than in the barrel (contraction), the pressure falls along the
+    extruder with the die entry carrying most of it (seed 6.3.2), in the hard,
+    viscous regime, with the stress split into its parts."""
+    s = runs("F1.0", force=1.0)
+    assert s["die_velocity"] > 0 and s["barrel_velocity"] > 0
+    assert s["die_velocity"] > 1.5 * s["barrel_velocity"]
+    assert s["pressure_drop_total"] > 0
+    assert s["pressure_drop_entry"] > 0.5 * s["pressure_drop_total"]
+    assert s["pressure_drop_entry"] > abs(s["pressure_drop_barrel"])
+    assert s["pressure_drop_entry"] > abs(s["pressure_drop_die"])
+    assert s["reduced_shear_rate"] < 1e-3 and s["stokes_number"] < 0.2
+    assert s["extrudate_flow_rate"] > 0
+    assert s["hydrodynamic_split"] is True
 
 
 def test_summary_keys_and_outputs(runs, tmp_path):
