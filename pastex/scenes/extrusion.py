@@ -632,8 +632,6 @@ class ExtrusionRun:
 
     def _refill(self) -> int:
         """Top the insertion box up towards the fill fraction (force drive)."""
-        from scipy.spatial import cKDTree
-
         g, L = self.geom, self.case.insertion_length
         a, _ = self._paste_arrays()
         x = a["x"]
@@ -649,17 +647,16 @@ class ExtrusionRun:
         cand, dcand = random_fill([x0 + 0.5, -h0 + 0.5, 0.0], [x0 + L, h0 - 0.5, g.depth], self.diam,
                                   self._number_share(), self.rng, frac, g.depth,
                                   existing=x[near], existing_radius=a["radius"][near], batches=8)
-        take = np.arange(len(cand))
-        if take.size == 0:
+        if len(cand) == 0:
             return 0
         vbox = a["v"][in_box].mean(axis=0) if in_box.any() else np.zeros(3)
         first = self.next_id
-        self._create(cand[take], np.where(dcand[take] == self.diam[0], 1, 2), dcand[take])
+        self._create(cand, np.where(dcand == self.diam[0], 1, 2), dcand)
         self.eng.command(f"group pastex_new id {first}:{self.next_id - 1}")
         self.eng.command(f"velocity pastex_new set {vbox[0]:.17g} {vbox[1]:.17g} 0 sum no units box")
         self.eng.command("group pastex_paste type 1 2")
         self.eng.command("group pastex_new delete")
-        return int(take.size)
+        return len(cand)
 
     # -- measurements ---------------------------------------------------------
     def _snapshot(self, binners):
