@@ -61,6 +61,11 @@ def bagley_plot(result: BBFitResult, path) -> Path:
     ax.set_ylim(bottom=0)
     ax.set_title("Bagley plot: one-stage fit (solid), per-velocity lines (dashed)", fontsize=9)
     ax.legend(fontsize=7)
+    return _save(plt, fig, path)
+
+
+def _save(plt, fig, path) -> Path:
+    """Lay out, write the PNG and release the figure."""
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=120)
@@ -95,11 +100,7 @@ def pressure_velocity_plot(result: BBFitResult, path) -> Path:
     ax.set_ylabel(f"P [{data.units['pressure']}]")
     ax.set_title(f"{result.model}-parameter fit, {data.geometry}", fontsize=9)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def residual_plot(result: BBFitResult, path) -> Path:
@@ -122,11 +123,7 @@ def residual_plot(result: BBFitResult, path) -> Path:
     a1.set_ylabel("ln P_fit - ln P  (dotted: +-2 s)")
     fig.suptitle(f"residuals, R^2 = {result.r_squared:.4f}, s = {result.relative_noise:.3g}",
                  fontsize=9)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def write_plots(result: BBFitResult, directory) -> list[Path]:
