@@ -42,7 +42,7 @@ B_HAT = np.cross(N_HAT, T_HAT)
 
 
 def run_pair(a, x, v, w, kind="full", swap=False, steps=0, extra=(), newton="on",
-             one_type=False):
+             one_type=False, contact_style="auto"):
     """Forces and torques of two spheres from LAMMPS.
 
     Parameters
@@ -62,6 +62,8 @@ def run_pair(a, x, v, w, kind="full", swap=False, steps=0, extra=(), newton="on"
     one_type : bool
         Put both spheres in type 1 even if their radii differ, so that the
         plugin computes the coefficients per pair instead of from its table.
+    contact_style : str
+        Pair style of the contacts (:class:`ContactModel` ``style``).
 
     Returns
     -------
@@ -89,7 +91,8 @@ def run_pair(a, x, v, w, kind="full", swap=False, steps=0, extra=(), newton="on"
         cmds.append("set atom {} vx {:.17g} vy {:.17g} vz {:.17g}".format(atom_id, *v[k]))
         cmds.append("set atom {} omega {:.17g} {:.17g} {:.17g}".format(atom_id, *w[k]))
     cmds += load_commands()
-    cmds += pair_commands(ContactModel(KN, MU), LubricationModel(ETA, H_MIN, H_MAX, kind), types)
+    cmds += pair_commands(ContactModel(KN, MU, style=contact_style),
+                          LubricationModel(ETA, H_MIN, H_MAX, kind), types)
     cmds += ["neighbor 0.2 bin", f"timestep {DT}", *extra, f"run {steps}"]
     for c in cmds:
         lmp.command(c)
@@ -105,12 +108,13 @@ def run_pair(a, x, v, w, kind="full", swap=False, steps=0, extra=(), newton="on"
     return {"f": out_f, "t": out_t, "lmp": lmp}
 
 
-def reference(a, x, v, w, kind="full", contact_steps=0):
+def reference(a, x, v, w, kind="full", contact_steps=0, contact_style="granular"):
     """Forces and torques on spheres 0 and 1 from the NumPy reference."""
+    lever = "radius" if contact_style == "gran/hooke/history" else "contact"
     f_l, t_li, t_lj = ref.lubrication_forces(x[0], x[1], v[0], v[1], w[0], w[1],
                                              a[0], a[1], ETA, H_MIN, H_MAX, kind)
     f_c, t_ci, t_cj, _ = ref.contact_forces(x[0], x[1], v[0], v[1], w[0], w[1], a[0], a[1],
-                                            KN, KT, MU, dt=DT * contact_steps)
+                                            KN, KT, MU, dt=DT * contact_steps, lever=lever)
     f_i = (f_l + f_c)[0]
     return np.array([f_i, -f_i]), np.array([(t_li + t_ci)[0], (t_lj + t_cj)[0]])
 
@@ -419,9 +423,13 @@ def test_seed_pump_overestimates_rotation_and_breaks_reciprocity():
 
 # ---------------------------------------------------------------- contacts
 
+CONTACT_STYLES = ["granular", "gran/hooke/history"]
+
+
+@pytest.mark.parametrize("style", CONTACT_STYLES)
 @pytest.mark.parametrize("beta", [1.0, 1.5])
 @pytest.mark.parametrize("spin", [0.02, 200.0])    # below / above the friction cap
-def test_contact_with_friction_matches_reference(beta, spin):
+def test_contact_with_friction_matches_reference(beta, spin, style):
     """Overlapping pair sliding by rotation; one step builds the tangential spring.
 
     No integrator runs, so positions and velocities stay fixed and the
@@ -431,9 +439,9 @@ def test_contact_with_friction_matches_reference(beta, spin):
     zero = np.zeros(3)
     v = [zero, zero]
     w = [spin * B_HAT + 0.2 * N_HAT, -0.5 * spin * T_HAT]
-    out = run_pair(a, x, v, w, "full", steps=1)
+    out = run_pair(a, x, v, w, "full", steps=1, contact_style=style)
     out["lmp"].close()
-    f_ref, t_ref = reference(a, x, v, w, "full", contact_steps=1)
+    f_ref, t_ref = reference(a, x, v, w, "full", contact_steps=1, contact_style=style)
     check(out, f_ref, t_ref, a)
     # is the cap active as intended?
     f_c, _, _, _ = ref.contact_forces(x[0], x[1], v[0], v[1], w[0], w[1], a[0], a[1],
@@ -446,26 +454,28 @@ def test_contact_with_friction_matches_reference(beta, spin):
         assert 0.0 < f_t < 0.5 * MU * f_n
 
 
+@pytest.mark.parametrize("style", CONTACT_STYLES)
 @pytest.mark.parametrize("beta", [1.0, 1.5])
-def test_contact_normal_force_at_setup(beta):
+def test_contact_normal_force_at_setup(beta, style):
     a, x, v, w = configuration(beta, -0.003, "approach")
-    out = run_pair(a, x, v, w, "full")
+    out = run_pair(a, x, v, w, "full", contact_style=style)
     out["lmp"].close()
-    f_ref, t_ref = reference(a, x, v, w, "full")
+    f_ref, t_ref = reference(a, x, v, w, "full", contact_style=style)
     check(out, f_ref, t_ref, a)
 
 
 # ------------------------------------------------------------------ virial
 
-def test_virial_split_matches_hand_sum():
-    """pressure of lubricate/pastex and granular = (1/V) r_ij F_ij; sum = total."""
+@pytest.mark.parametrize("style", CONTACT_STYLES)
+def test_virial_split_matches_hand_sum(style):
+    """pressure of lubricate/pastex and the contacts = (1/V) r_ij F_ij; sum = total."""
     a, x, v, w = configuration(1.5, -0.004, "combined")
     extra = ["compute plub all pressure NULL pair/hybrid lubricate/pastex",
-             "compute pcon all pressure NULL pair/hybrid granular",
+             f"compute pcon all pressure NULL pair/hybrid {style}",
              "compute ptot all pressure NULL virial",
              "compute sa all stress/atom NULL pair",
              "thermo_style custom step c_plub[1] c_pcon[1] c_ptot[1]"]
-    out = run_pair(a, x, v, w, "full", extra=extra)
+    out = run_pair(a, x, v, w, "full", extra=extra, contact_style=style)
     lmp = out["lmp"]
     p_lub = np.asarray(lmp.numpy.extract_compute("plub", 0, 1)).copy()
     p_con = np.asarray(lmp.numpy.extract_compute("pcon", 0, 1)).copy()

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from pastex.engine.forcefield import (PLUGIN_PAIR_STYLE, ContactModel, LubricationModel,
-                                      pair_commands)
+from pastex.engine.forcefield import (PLUGIN_KINDS, PLUGIN_PAIR_STYLE, ContactModel,
+                                      LubricationModel, pair_commands)
 from pastex.engine.lmp import new_lammps
 from pastex.errors import RunFailed
 
@@ -93,12 +93,13 @@ class ParticleEngine:
     def set_force_field(self, contact: ContactModel, lubrication: LubricationModel,
                         type_diameters: dict[int, float], wall_types=()) -> None:
         """Define (or redefine) the pair interactions and the stress computes."""
-        if lubrication.kind in ("full", "simple"):
+        if lubrication.kind in PLUGIN_KINDS:
             from pastex.engine import plugin
 
             self.commands(plugin.load_commands())
         self.commands(pair_commands(contact, lubrication, type_diameters, wall_types))
         self.lubrication = lubrication
+        self.contact_style = contact.pair_style(tuple(wall_types))
         self._define_stress_computes(lubrication.kind)
 
     def _define_stress_computes(self, kind: str) -> None:
@@ -111,7 +112,7 @@ class ParticleEngine:
             self.command("compute pastex_ph all pressure NULL fix")
         else:
             sub = {"lammps_poly": "lubricate/poly"}.get(kind, PLUGIN_PAIR_STYLE)
-            self.command("compute pastex_pc all pressure NULL pair/hybrid granular")
+            self.command(f"compute pastex_pc all pressure NULL pair/hybrid {self.contact_style}")
             self.command(f"compute pastex_ph all pressure NULL pair/hybrid {sub}")
         self.command("compute pastex_pp all pressure NULL pair")
         if not self._stress_ready:

@@ -32,6 +32,12 @@ from dataclasses import dataclass
 
 LUBRICATION_KINDS = ("full", "simple", "jeffrey", "lammps_poly", "none")
 
+#: lubrication kinds computed by the pastex plugin pair style
+PLUGIN_KINDS = ("full", "simple", "jeffrey")
+
+#: LAMMPS pair styles that can carry the contact model
+CONTACT_STYLES = ("auto", "granular", "gran/hooke/history")
+
 #: name of the pastex plugin pair style
 PLUGIN_PAIR_STYLE = "lubricate/pastex"
 
@@ -50,17 +56,44 @@ class ContactModel:
         Particle-wall friction coefficient mu_w [-]; None means mu_p.
     tangential_ratio : float
         kt / kn [-]; 2/7 by default (seed section 2.2).
+    style : str
+        LAMMPS pair style of the contacts: ``granular`` (per type-pair
+        coefficients), ``gran/hooke/history`` (one coefficient set for all
+        pairs; the same Hookean spring, tangential spring and Coulomb cap,
+        about twice as fast) or ``auto``: ``gran/hooke/history`` when every
+        pair has the same friction, else ``granular``. The two differ only
+        in how the tangential spring is turned with the contact plane
+        (``granular`` keeps its length, ``gran/hooke/history`` projects it),
+        a second-order effect in the rotation per step.
     """
 
     stiffness: float
     friction: float
     wall_friction: float | None = None
     tangential_ratio: float = 2.0 / 7.0
+    style: str = "auto"
+
+    def __post_init__(self):
+        if self.style not in CONTACT_STYLES:
+            raise ValueError(f"contact style {self.style!r} not in {CONTACT_STYLES}")
 
     @property
     def tangential_stiffness(self) -> float:
         """kt [force/length]."""
         return self.tangential_ratio * self.stiffness
+
+    def pair_style(self, wall_types: tuple[int, ...] = ()) -> str:
+        """The LAMMPS pair style that carries the contacts (see ``style``)."""
+        if self.style != "auto":
+            return self.style
+        uniform = (not wall_types or self.wall_friction is None
+                   or self.wall_friction == self.friction)
+        return "gran/hooke/history" if uniform else "granular"
+
+    def hooke_history_args(self) -> str:
+        """Arguments of ``pair_style gran/hooke/history``: kn kt gamma_n gamma_t mu dampflag."""
+        return (f"{self.stiffness:.17g} {self.tangential_stiffness:.17g} 0.0 0.0 "
+                f"{self.friction:.17g} 0")
 
     def granular_coeff(self, mu: float) -> str:
         """Coefficients of LAMMPS ``pair_style granular`` for one type pair."""
@@ -130,27 +163,33 @@ def pair_commands(contact: ContactModel, lubrication: LubricationModel,
     types = sorted(type_diameters)
     mu_w = contact.friction if contact.wall_friction is None else contact.wall_friction
     kind = lubrication.kind
+    style = contact.pair_style(wall_types)
+    # the contact sub-style with its global arguments (gran/hooke/history)
+    head = style + (f" {contact.hooke_history_args()}" if style == "gran/hooke/history" else "")
     if kind == "none":
-        cmds = ["pair_style granular"]
+        cmds = [f"pair_style {head}"]
         prefix = ""
     elif kind == "lammps_poly":
         # flaglog=1, flagfld=0; cutoffs set per type pair below; lubricate/poly
         # refuses to run with newton pair on
         cmds = ["newton off on",
-                f"pair_style hybrid/overlay granular lubricate/poly "
+                f"pair_style hybrid/overlay {head} lubricate/poly "
                 f"{lubrication.viscosity:.17g} 1 0 0.0 0.0 1 0"]
-        prefix = "granular "
+        prefix = f"{style} "
     else:
-        cmds = [f"pair_style hybrid/overlay granular {PLUGIN_PAIR_STYLE} "
+        cmds = [f"pair_style hybrid/overlay {head} {PLUGIN_PAIR_STYLE} "
                 f"{lubrication.viscosity:.17g} {lubrication.h_min:.17g} "
                 f"{lubrication.h_max:.17g} {kind}"]
-        prefix = "granular "
-    for a, ti in enumerate(types):
-        for tj in types[a:]:
-            wall_pair = (ti in wall_types) != (tj in wall_types)
-            mu = mu_w if wall_pair else contact.friction
-            cmds.append(f"pair_coeff {ti} {tj} {prefix}{contact.granular_coeff(mu)}")
-    if kind in ("full", "simple", "jeffrey"):
+        prefix = f"{style} "
+    if style == "gran/hooke/history":
+        cmds.append(f"pair_coeff * * {prefix}".rstrip())
+    else:
+        for a, ti in enumerate(types):
+            for tj in types[a:]:
+                wall_pair = (ti in wall_types) != (tj in wall_types)
+                mu = mu_w if wall_pair else contact.friction
+                cmds.append(f"pair_coeff {ti} {tj} {prefix}{contact.granular_coeff(mu)}")
+    if kind in PLUGIN_KINDS:
         cmds.append(f"pair_coeff * * {PLUGIN_PAIR_STYLE}")
     elif kind == "lammps_poly":
         for a, ti in enumerate(types):

@@ -304,7 +304,7 @@ def lubrication_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, viscosity: float,
 
 def contact_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, stiffness: float,
                    tangential_stiffness: float, friction: float, shear_history=None,
-                   dt: float = 0.0):
+                   dt: float = 0.0, lever: str = "contact"):
     """Hookean contact with a Coulomb-capped tangential spring.
 
     The model of ``pair_style granular`` with ``hooke kn 0`` and
@@ -314,7 +314,10 @@ def contact_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, stiffness: float,
     normal part; the first step from zero history needs no rotation) and
     ``F_t = -kt u_t``, scaled down to ``mu |F_n|`` if larger (the stored
     displacement shrinks with it). Torques act at the contact point, at
-    ``a_i - delta/2`` from each centre.
+    ``a_i - delta/2`` from each centre (``lever="contact"``, as ``pair_style
+    granular``) or at the radius ``a_i`` (``lever="radius"``, as
+    ``gran/hooke/history`` and seed eq. 4.3c); the two differ by
+    ``delta / (2 a_i)`` relative.
 
     Parameters
     ----------
@@ -329,6 +332,8 @@ def contact_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, stiffness: float,
         (zero if omitted).
     dt : float
         Time step [time]; the displacement grows by ``v_t,rel dt``.
+    lever : {"contact", "radius"}
+        Lever arm of the tangential force (see above).
 
     Returns
     -------
@@ -358,8 +363,11 @@ def contact_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, stiffness: float,
     history = np.where((f_t_mag > cap)[:, None], -f_t / tangential_stiffness, history)
     f_t = np.where(touching[:, None], f_t, 0.0)
     force_i = f_n[:, None] * n + f_t
-    lever_i = a_i - 0.5 * delta
-    lever_j = a_j - 0.5 * delta
+    if lever not in ("contact", "radius"):
+        raise ValueError(f"lever must be 'contact' or 'radius', not {lever!r}")
+    shift = 0.5 * delta if lever == "contact" else 0.0
+    lever_i = a_i - shift
+    lever_j = a_j - shift
     t_dir = np.cross(n, f_t)
     torque_i = -lever_i[:, None] * t_dir
     torque_j = -lever_j[:, None] * t_dir

@@ -35,12 +35,23 @@ def run_case(tmp_path, name, data):
     return rheometer.run(load_case(data=data)[1], d, quiet=True)
 
 
-def shear_case(phi, friction, h_min, stokes, strain, count, seed=11, **shear):
+#: kn / (eta_f gdot d) of the seed's chapter-4 runs: kn = 2e4, eta_f = 0.1,
+#: gdot <= 1e-3 (St < 1e-2 at rho = d = 1). Here eta_f = 1, gdot = 0.1, so kn =
+#: 2e7: overlaps stay far below h_min (hard particles). With kn = 1e4 (a
+#: reduced rate of 3e-4 to 7e-4, "hard" by the reduced-rate criterion alone)
+#: the overlaps near phi_c reached 1e-2 d, ten times h_min, and eta_r flattened
+#: (529 instead of ~2600 at phi = 0.57): docs/validation.md. The contact time
+#: step at 2e7 is still above the lubrication limit, so hardness costs nothing.
+STIFFNESS = 2.0e7
+
+
+def shear_case(phi, friction, h_min, stokes, strain, count, seed=11, h_max=0.05,
+               stiffness=STIFFNESS, **shear):
     return {
         "scene": "rheometer", "seed": seed,
         "particles": {"count": count, "volume_fraction": phi},
-        "contact": {"stiffness": 1.0e4, "friction": friction},
-        "lubrication": {"viscosity": 1.0, "model": "full", "h_min": h_min},
+        "contact": {"stiffness": stiffness, "friction": friction},
+        "lubrication": {"viscosity": 1.0, "model": "full", "h_min": h_min, "h_max": h_max},
         "shear": {"rate": 0.1, "strain": strain, "average_from": 0.5,
                   "samples_per_strain": 50, **shear},
         "time": {"stokes_max": stokes},
@@ -48,17 +59,22 @@ def shear_case(phi, friction, h_min, stokes, strain, count, seed=11, **shear):
 
 
 PHIS = (0.50, 0.53, 0.55, 0.56, 0.57)
+#: total strain per point: the strain to steady state and the fluctuations
+#: grow near phi_c
+STRAINS = (2.0, 2.0, 2.0, 4.0, 4.0)
 
 
 def test_viscosity_diverges_near_phi_c(tmp_path):
     """Seed ch. 2-3: eta_r ~ (phi_c - phi)^-2 with phi_c ~ 0.585 for mu_p = 1.
 
-    300 particles, h_min = 0.001 d_ij, St = 0.05, strain 2 per point
-    (~8 min each on one core).
+    300 particles, h_min = 0.001 d_ij, h_max = 0.05 d_ij (seed ch. 3), St =
+    0.05, hard particles, strain 2 per point (4 for the two densest; ~8 and
+    ~16 min on one core).
     """
     eta = []
-    for phi in PHIS:
-        s = run_case(tmp_path, f"eta_phi{phi:.2f}", shear_case(phi, 1.0, 1e-3, 0.05, 2.0, 300))
+    for phi, strain in zip(PHIS, STRAINS):
+        s = run_case(tmp_path, f"hard_eta_phi{phi:.2f}",
+                     shear_case(phi, 1.0, 1e-3, 0.05, strain, 300))
         eta.append(s["relative_viscosity"])
     phi = np.array(PHIS)
     eta = np.array(eta)
@@ -74,7 +90,7 @@ def test_viscosity_diverges_near_phi_c(tmp_path):
     slope = np.polyfit(np.log(0.585 - phi), np.log(eta), 1)[0]
     record = {"phi": phi.tolist(), "relative_viscosity": eta.tolist(), "fit_phi_c": phi_c,
               "fit_exponent": alpha, "exponent_at_phi_c_0.585": -slope}
-    (out_dir(tmp_path, "eta_phi_fit") / "fit.json").write_text(json.dumps(record, indent=2))
+    (out_dir(tmp_path, "hard_eta_phi_fit") / "fit.json").write_text(json.dumps(record, indent=2))
     assert 0.57 < phi_c < 0.61
     assert 1.5 < alpha < 2.6
     assert 1.5 < -slope < 2.6
@@ -82,9 +98,11 @@ def test_viscosity_diverges_near_phi_c(tmp_path):
 
 def test_contact_share_mu02_phi054(tmp_path):
     """Seed section 4.3.1: contacts carry ~60% of the shear stress at phi = 0.54,
-    mu_p = 0.2, St < 1e-2 (h_min = 0.001 x harmonic-mean diameter = 0.002 d_ij).
-    400 particles, strain 2.5 (~35 min on one core)."""
-    s = run_case(tmp_path, "contact_share", shear_case(0.54, 0.2, 2e-3, 0.009, 2.5, 400))
+    mu_p = 0.2, St < 1e-2 (seed ch. 4: h_min = 0.001 and h_max = 0.05 x the
+    harmonic-mean diameter = 0.002 and 0.1 d_ij; kn / (eta_f gdot d) = 2e8).
+    400 particles, strain 2.5 (~60 min on one core)."""
+    s = run_case(tmp_path, "hard_contact_share",
+                 shear_case(0.54, 0.2, 2e-3, 0.009, 2.5, 400, h_max=0.1))
     assert s["stokes_number"] < 1e-2
     assert 0.45 < s["contact_shear_fraction"] < 0.75
 
@@ -92,12 +110,13 @@ def test_contact_share_mu02_phi054(tmp_path):
 def test_reversal_hydrodynamic_transient(tmp_path):
     """Seed section 4.3.2: after reversal the hydrodynamic stress recovers its
     steady value within strain 1e-4 and peaks ~50% above it near strain 1e-3
-    (phi = 0.54, mu_p = 0.2, h_min = 0.002 d_ij). Shortened protocol: forward
-    1.5, rest 0.3, reverse 0.2, 400 particles (~25 min on one core)."""
-    data = shear_case(0.54, 0.2, 2e-3, 0.009, 1.5, 400, protocol="reversal",
+    (phi = 0.54, mu_p = 0.2, h_min = 0.002 d_ij, h_max = 0.1 d_ij, hard
+    particles as the seed's). Shortened protocol: forward 1.5, rest 0.3,
+    reverse 0.2, 400 particles (~45 min on one core)."""
+    data = shear_case(0.54, 0.2, 2e-3, 0.009, 1.5, 400, h_max=0.1, protocol="reversal",
                       strain_forward=1.5, rest_strain=0.3, strain_reverse=0.2,
                       reversal_resolution=1e-5)
-    s = run_case(tmp_path, "reversal", data)
+    s = run_case(tmp_path, "hard_reversal", data)
     assert s["reversal_hydrodynamic_recovery_strain"] <= 2e-4
     assert 1.2 < s["reversal_hydrodynamic_peak_ratio"] < 1.9
     assert 3e-4 < s["reversal_hydrodynamic_peak_strain"] < 5e-3
