@@ -213,3 +213,26 @@ def test_bad_input_names_key_and_leaves_nothing(tmp_path, capsys, over, key):
     assert key in capsys.readouterr().err
     assert not out.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+def test_steady_detector_separates_noise_from_drift():
+    """Stationary noisy flow is steady; a drifting flow or particle count is not."""
+    rng = np.random.default_rng(3)
+    n = 32
+    parts = np.full(n, 1800.0) + rng.normal(0.0, 5.0, n)
+    # counting noise of ~6 particles leaving per interval: +-40% per interval
+    flow = rng.poisson(6.0, n).astype(float)
+    steady, detail = extrusion._steady(parts, flow)
+    assert steady, detail
+    # counting noise on a flow doubling across the window (a drift of ~4
+    # standard errors between the halves; drifts within ~2 standard errors
+    # of the noise cannot be told from it)
+    rising = rng.poisson(np.linspace(20.0, 40.0, n)).astype(float)
+    assert not extrusion._steady(parts, rising)[0]
+    # a quiet flow that steps up by 15% halfway is a drift, not noise
+    step = np.where(np.arange(n) < n // 2, 10.0, 11.5) + rng.normal(0.0, 0.05, n)
+    assert not extrusion._steady(parts, step)[0]
+    # particle count still falling (the extruder draining): not steady
+    draining = np.linspace(1900.0, 1800.0, n)
+    assert not extrusion._steady(draining, rng.poisson(6.0, n).astype(float))[0]
+    assert not extrusion._steady(parts[:6], flow[:6])[0]

@@ -877,19 +877,54 @@ class ExtrusionRun:
         return out
 
 
-def _steady(particles: np.ndarray, flow: np.ndarray):
+def _half_drift(x: np.ndarray, blocks: int):
+    """Change of the mean between the window's halves and its standard error.
+
+    Each half is cut into up to ``blocks`` consecutive blocks of at least two
+    intervals; the scatter of the block means gives the standard error of
+    each half's mean (blocks, not single intervals, so that correlation
+    between neighbouring intervals does not shrink it).
+    """
+    h = len(x) // 2
+    a, b = x[:h], x[len(x) - h:]
+    k = max(2, min(blocks, h // 2))
+    se2 = 0.0
+    for half in (a, b):
+        means = np.array([blk.mean() for blk in np.array_split(half, k)])
+        se2 += means.var(ddof=1) / k
+    return float(b.mean() - a.mean()), float(math.sqrt(se2))
+
+
+def _steady(particles: np.ndarray, flow: np.ndarray, blocks: int = 8):
     """Stationarity of particle count and flow rate over the averaging window.
 
-    The window's two halves must agree: particle counts within 2%, flow rates
-    within 10% (flow is noisy: whole particles leave).
+    Steady means no drift between the window's two halves: the particle
+    count (the seed's mass-balance check, section 6.3.1) changes by less
+    than 2%, and the extrudate flow rate changes by less than 10% or by less
+    than twice the standard error of that change. The flow rate counts
+    whole particles leaving, a few per interval, so its interval values
+    scatter by tens of percent (counting noise alone is ~1/sqrt(particles
+    per interval)); a fixed 10% bound on the halves would call a stationary
+    but noisy flow unsteady about one time in three.
+
+    Returns
+    -------
+    steady : bool
+    detail : str
+        The measured changes, for the summary.
     """
-    if len(particles) < 4:
-        return False, "window too short"
-    h = len(particles) // 2
-    dp = abs(particles[h:].mean() - particles[:h].mean()) / max(1.0, particles.mean())
-    f1, f2 = flow[:h].mean(), flow[h:].mean()
-    df = abs(f2 - f1) / max(abs(flow.mean()), 1e-300)
-    return bool(dp < 0.02 and df < 0.10), f"particles {dp:.3f}, flow rate {df:.3f} (relative change between halves)"
+    particles = np.asarray(particles, float)
+    flow = np.asarray(flow, float)
+    if len(particles) < 8:
+        return False, f"window too short ({len(particles)} intervals, need 8)"
+    dp, _ = _half_drift(particles, blocks)
+    dp /= max(1.0, abs(particles.mean()))
+    scale = max(abs(flow.mean()), 1e-300)
+    df, se = _half_drift(flow, blocks)
+    df, se = df / scale, se / scale
+    steady = abs(dp) < 0.02 and abs(df) < max(0.10, 2.0 * se)
+    return bool(steady), (f"particles {abs(dp):.3f}, flow rate {abs(df):.3f} +- {se:.3f} "
+                          "(relative change between halves +- standard error)")
 
 
 def run(case: ExtrusionCase, out_dir: Path, quiet: bool = False) -> dict:
