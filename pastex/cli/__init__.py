@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 
 from pastex.errors import PastexError
@@ -51,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
+    previous = _terminate_as_interrupt()
     try:
         return int(args._run(args) or 0)
     except PastexError as exc:
@@ -59,6 +61,26 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"pastex {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate_as_interrupt():
+    """Turn SIGTERM (``kill``, a batch system's time limit) into KeyboardInterrupt.
+
+    The run then unwinds like Ctrl-C: the half-written output directory is
+    removed and no partial results are left behind. The handler runs when
+    LAMMPS returns control to Python (between the run's sub-intervals).
+    Returns the previous handler, or None when not in the main thread.
+    """
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread (e.g. main() called from a worker thread)
+        return None
 
 
 if __name__ == "__main__":  # pragma: no cover
