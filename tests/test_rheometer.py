@@ -102,3 +102,30 @@ def test_cli_run_writes_outputs(tmp_path):
     # a second run into the same directory is refused, the first kept
     assert main(["run", str(case), "--out", str(out), "--quiet"]) == 2
     assert (out / "summary.json").exists()
+
+
+def test_hardness_estimate_and_soft_warning():
+    """Overlap P d^2/kn against h_min d_ij, and the stiffness the time step allows."""
+    from types import SimpleNamespace as NS
+
+    from pastex.scenes.rheometer import hardness, soft_warning
+
+    def case(kn):
+        return NS(particles=NS(diameters=[1.0, 1.4]), contact=NS(stiffness=kn),
+                  lubrication=NS(h_min=1e-3))
+
+    plan = NS(dt_contact=4e-4, dt_lubrication=1e-5)
+    # the seed-like mu_p = 1 point near phi_c at kn = 1e4: P ~ 130 -> overlap 0.013 d,
+    # 26 times the floor h_min d_ij = 5e-4 d
+    soft = hardness(case(1e4), plan, 130.0)
+    assert soft["overlap_estimate"] == pytest.approx(0.013)
+    assert soft["overlap_over_h_min"] == pytest.approx(26.0)
+    # dt_contact ~ kn^-1/2: it meets dt_lubrication at kn (4e-4 / 1e-5)^2
+    assert soft["stiffness_free_up_to"] == pytest.approx(1e4 * 1600.0)
+    msg = soft_warning(soft)
+    assert msg and "contact.stiffness" in msg and "1.6e+07" in msg
+    hard = hardness(case(2e7), NS(dt_contact=4e-4 * (1e4 / 2e7) ** 0.5, dt_lubrication=1e-5), 130.0)
+    assert hard["overlap_over_h_min"] < 0.1 and soft_warning(hard) is None
+    # already contact-limited: no free stiffness beyond the present one
+    assert hardness(case(1e4), NS(dt_contact=1e-6, dt_lubrication=1e-5), 1.0)[
+        "stiffness_free_up_to"] == 1e4
