@@ -15,9 +15,6 @@ added between runs (also beyond the atom arrays' first allocation), and
 
 from __future__ import annotations
 
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -438,20 +435,11 @@ if comm.rank == 0:
 '''
 
 
-def _run_mpi(tmp_path, nprocs, newton, a, b):
+def _run_mpi(run_python, tmp_path, nprocs, newton, a, b):
     script = tmp_path / "hydro_mpi.py"
     script.write_text(MPI_SCRIPT)
     out = tmp_path / f"hydro_{nprocs}_{newton}.npz"
-    cmd = [sys.executable, str(script), str(Path(__file__).resolve().parent), str(out),
-           newton, str(a), str(b)]
-    if nprocs > 1:
-        mpirun = Path(sys.prefix) / "bin" / "mpirun"
-        mpirun = str(mpirun) if mpirun.exists() else shutil.which("mpirun")
-        if mpirun is None:
-            pytest.skip("no mpirun (install the mpich package)")
-        cmd = [mpirun, "-np", str(nprocs), *cmd]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    run_python([script, Path(__file__).resolve().parent, out, newton, a, b], nprocs)
     flat = dict(np.load(out))
     nested = {}
     for key, value in flat.items():
@@ -465,11 +453,11 @@ def _run_mpi(tmp_path, nprocs, newton, a, b):
 
 
 @pytest.mark.parametrize("newton", ["on", "off"])
-def test_two_processes_equal_serial(tmp_path, newton):
+def test_two_processes_equal_serial(run_python, tmp_path, newton):
     """mpirun -np 2: the same per-atom values as one process, every stage."""
     conf, a, b = split_data(tmp_path, SMALL, first=4)
-    one = _run_mpi(tmp_path, 1, newton, a, b)
-    two = _run_mpi(tmp_path, 2, newton, a, b)
+    one = _run_mpi(run_python, tmp_path, 1, newton, a, b)
+    two = _run_mpi(run_python, tmp_path, 2, newton, a, b)
     for stage, col in (("stage0", "h"), ("stage1", "a"), ("stage2", "b")):
         np.testing.assert_array_equal(one[stage]["id"], two[stage]["id"])
         scale = np.max(np.abs(one[stage][col]))

@@ -572,24 +572,11 @@ lmp.close()
 '''
 
 
-def _run_many(tmp_path, nprocs, newton, kind):
-    import shutil
-    import subprocess
-    import sys
-    from pathlib import Path
-
+def _run_many(run_python, tmp_path, nprocs, newton, kind):
     script = tmp_path / "many.py"
     script.write_text(MANY_SCRIPT)
     out = tmp_path / f"many_{nprocs}_{newton}_{kind}.npz"
-    cmd = [sys.executable, str(script), str(out), newton, kind]
-    if nprocs > 1:
-        mpirun = Path(sys.prefix) / "bin" / "mpirun"
-        mpirun = str(mpirun) if mpirun.exists() else shutil.which("mpirun")
-        if mpirun is None:
-            pytest.skip("no mpirun (install the mpich package)")
-        cmd = [mpirun, "-np", str(nprocs), *cmd]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    run_python([script, out, newton, kind], nprocs)
     return dict(np.load(out))
 
 
@@ -626,8 +613,8 @@ def _many_reference(d, kind, rate=0.7):
 
 
 @pytest.mark.parametrize("newton,kind", [("on", "full"), ("off", "full"), ("on", "simple")])
-def test_many_pairs_lees_edwards_serial(tmp_path, newton, kind):
-    d = _run_many(tmp_path, 1, newton, kind)
+def test_many_pairs_lees_edwards_serial(run_python, tmp_path, newton, kind):
+    d = _run_many(run_python, tmp_path, 1, newton, kind)
     force, torque, sigma, n_active = _many_reference(d, kind)
     assert n_active >= 30
     scale = np.max(np.abs(force))
@@ -639,10 +626,10 @@ def test_many_pairs_lees_edwards_serial(tmp_path, newton, kind):
 
 
 @pytest.mark.parametrize("newton", ["on", "off"])
-def test_many_pairs_two_processes(tmp_path, newton):
+def test_many_pairs_two_processes(run_python, tmp_path, newton):
     """mpirun -np 2 gives the serial forces (ghost pairs, reverse comm)."""
-    one = _run_many(tmp_path, 1, newton, "full")
-    two = _run_many(tmp_path, 2, newton, "full")
+    one = _run_many(run_python, tmp_path, 1, newton, "full")
+    two = _run_many(run_python, tmp_path, 2, newton, "full")
     scale = np.max(np.abs(one["f"]))
     np.testing.assert_array_equal(one["x"], two["x"])
     assert np.max(np.abs(one["f"] - two["f"])) < 1e-12 * scale

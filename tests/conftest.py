@@ -1,0 +1,30 @@
+"""Shared test fixtures."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture
+def run_python():
+    """Run a Python command line, under ``mpirun -np N`` when ``nprocs > 1``.
+
+    The mpich wheel's ``mpirun`` (next to the interpreter) is preferred; the
+    test is skipped when there is none. A non-zero exit fails the test with
+    the end of stderr.
+    """
+    def run(args, nprocs=1, timeout=300):
+        cmd = [sys.executable, *map(str, args)]
+        if nprocs > 1:
+            mpirun = Path(sys.prefix) / "bin" / "mpirun"
+            mpirun = str(mpirun) if mpirun.exists() else shutil.which("mpirun")
+            if mpirun is None:
+                pytest.skip("no mpirun (install the mpich package)")
+            cmd = [mpirun, "-np", str(nprocs), *cmd]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        return proc
+    return run
