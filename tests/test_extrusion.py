@@ -24,7 +24,6 @@ Each run is shared by the tests that need it (module-scoped cache).
 """
 
 import json
-import math
 
 import numpy as np
 import pytest
