@@ -24,6 +24,9 @@ Each run is shared by the tests that need it (module-scoped cache).
 """
 
 import json
+import os
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -58,11 +61,30 @@ _cache = {}
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
+    """Run (once per module) or load a named case's summary.
+
+    With ``PASTEX_VALIDATION_OUT`` set, the long runs (names starting with
+    ``long``) are kept in ``$PASTEX_VALIDATION_OUT/extrusion_<name>/`` and a
+    finished one is loaded instead of rerun (the directory appears only when
+    the run has finished), so the validation set resumes and can be split
+    over processes (``-k``).
+    """
+    root = os.environ.get("PASTEX_VALIDATION_OUT")
+
     def get(name, **kw):
-        if name not in _cache:
-            out = tmp_path_factory.mktemp(name)
-            case = load_case(data=case_data(**kw))[1]
-            _cache[name] = extrusion.run(case, out, quiet=True)
+        if name in _cache:
+            return _cache[name]
+        case = load_case(data=case_data(**kw))[1]
+        keep = Path(root) / f"extrusion_{name}" if root and name.startswith("long") else None
+        if keep is not None and (keep / "summary.json").exists():
+            _cache[name] = json.loads((keep / "summary.json").read_text())
+            return _cache[name]
+        out = tmp_path_factory.mktemp(name)
+        _cache[name] = extrusion.run(case, out, quiet=True)
+        if keep is not None and not keep.exists():
+            keep.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copytree(out, keep.with_name(keep.name + ".part"), dirs_exist_ok=True)
+            os.replace(keep.with_name(keep.name + ".part"), keep)
         return _cache[name]
     return get
 
@@ -106,7 +128,8 @@ def test_mass_conservation_at_steady_state(runs):
 @pytest.mark.validation
 def test_stiffness_independence(runs):
     """Seed cases A and F: kn and 2 kn give the same die velocity (hard particles)."""
-    a, f = runs("longF1.0", force=1.0, long=True), runs("longkn2", force=1.0, stiffness=2.0e4, long=True)
+    f = runs("longkn2", force=1.0, stiffness=2.0e4, long=True)
+    a = runs("longF1.0", force=1.0, long=True)
     assert f["die_velocity"] == pytest.approx(a["die_velocity"], rel=0.15)
 
 
@@ -115,7 +138,8 @@ def test_viscosity_collapse(runs):
     """Seed cases A and E: eta_f / 10 gives 10x the die velocity at the same drive
     (same viscous number); the mass is free, so both runs have the same St and
     reduced rate."""
-    a, e = runs("longF1.0", force=1.0, long=True), runs("longeta10", force=1.0, viscosity=0.005, long=True)
+    e = runs("longeta10", force=1.0, viscosity=0.005, long=True)
+    a = runs("longF1.0", force=1.0, long=True)
     assert e["stokes_number"] == pytest.approx(a["stokes_number"], rel=0.3)
     assert e["die_velocity"] == pytest.approx(10 * a["die_velocity"], rel=0.15)
 
@@ -124,10 +148,10 @@ def test_viscosity_collapse(runs):
 def test_entry_drop_dominates_and_wall_friction_raises_barrel_drop(runs):
     """Seed section 6.3.2: the die-entry drop is the largest part; mu_w = 0.1
     raises the barrel drop per unit die velocity over mu_w = 0 (cases A, B)."""
+    b = runs("longmuw", force=1.0, wall_friction=0.1, long=True)
     a = runs("longF1.0", force=1.0, long=True)
     assert a["pressure_drop_entry"] > a["pressure_drop_barrel"]
     assert a["pressure_drop_entry"] > a["pressure_drop_die"]
-    b = runs("longmuw", force=1.0, wall_friction=0.1, long=True)
     assert (b["pressure_drop_barrel"] / b["die_velocity"]
             > a["pressure_drop_barrel"] / a["die_velocity"])
 
