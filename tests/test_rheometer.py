@@ -108,7 +108,8 @@ def test_hardness_estimate_and_soft_warning():
     """Overlap P d^2/kn against h_min d_ij, and the stiffness the time step allows."""
     from types import SimpleNamespace as NS
 
-    from pastex.scenes.rheometer import hardness, soft_warning
+    from pastex.engine.timestep import soft_warning
+    from pastex.scenes.rheometer import hardness
 
     def case(kn):
         return NS(particles=NS(diameters=[1.0, 1.4]), contact=NS(stiffness=kn),

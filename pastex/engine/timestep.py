@@ -224,3 +224,54 @@ def plan_time_step(diameters, contact: ContactModel, lubrication: LubricationMod
         rate=rate, stokes_number=st, reduced_shear_rate=gdot_hat, eta_hat=eta_hat,
         steps_per_strain=1.0 / (rate * dt),
         limited_by="lubrication" if dt_l < dt_c else "contact", warnings=tuple(warns))
+
+
+def hardness(d_small: float, stiffness: float, h_min: float, plan, pressure: float) -> dict:
+    """Typical contact overlap against h_min, and the stiffness the time step allows.
+
+    The overlap estimate is ``P d^2 / kn`` (P the particle pressure, d the
+    small diameter): the force of a typical contact over the spring
+    constant. Where it is not small against the lubrication floor
+    ``h_min d_ij`` of two small spheres, the particles are soft on the scale
+    that sets the lubrication forces and the rheology departs from the
+    hard-particle limit the seed reports (near phi_c eta_r flattens:
+    docs/validation.md). While the time step is lubrication-limited, kn can
+    rise to ``kn (dt_contact / dt_lubrication)^2`` at no cost.
+
+    Parameters
+    ----------
+    d_small : float
+        Small diameter [length].
+    stiffness : float
+        kn [force/length].
+    h_min : float
+        Lubrication floor in units of d_ij [-].
+    plan : TimeStepPlan
+        Supplies ``dt_contact`` and ``dt_lubrication`` [time].
+    pressure : float
+        Particle pressure [force/length^2] (the largest in the scene).
+
+    Returns
+    -------
+    dict
+        ``overlap_estimate`` [length], ``overlap_over_h_min`` [-],
+        ``stiffness_free_up_to`` [force/length].
+    """
+    overlap = pressure * d_small * d_small / stiffness if pressure > 0 else 0.0
+    floor = h_min * 0.5 * d_small
+    free = stiffness
+    if plan.dt_lubrication and math.isfinite(plan.dt_lubrication):
+        free = max(stiffness, stiffness * (plan.dt_contact / plan.dt_lubrication) ** 2)
+    return {"overlap_estimate": overlap, "overlap_over_h_min": overlap / floor,
+            "stiffness_free_up_to": free}
+
+
+def soft_warning(values: dict) -> str | None:
+    """Warning text when the estimated overlap exceeds 0.1 h_min, else None."""
+    ratio = values["overlap_over_h_min"]
+    if not ratio > 0.1:
+        return None
+    return (f"typical contact overlap ~{ratio:.2g} h_min (P d^2/kn = "
+            f"{values['overlap_estimate']:.2g}): the particles are soft on the lubrication "
+            f"scale; raise contact.stiffness (up to {values['stiffness_free_up_to']:.3g} keeps "
+            "the time step) for hard-particle rheology")

@@ -859,6 +859,15 @@ class ExtrusionRun:
                   "set run.rate_estimate to the measured die_shear_rate "
                   f"{gdot:.4g} to rerun at the bound", flush=True)
         out["reduced_shear_rate"] = abs(gdot) / math.sqrt(case.contact.stiffness / plan.density)
+        from pastex.engine.timestep import hardness, soft_warning
+
+        p_top = out["pressure_drop_total"]
+        out.update(hardness(min(case.paste.diameters), case.contact.stiffness,
+                            case.lubrication.h_min, plan,
+                            p_top if math.isfinite(p_top) else 0.0))
+        soft = soft_warning(out)
+        if soft and not self.quiet:
+            print(f"pastex extrusion: warning: {soft}", flush=True)
         p_die = out["pressure_drop_die"]
         out["viscous_number"] = eta * abs(gdot) / p_die if p_die and p_die > 0 else math.nan
         if case.drive.kind == "ram":

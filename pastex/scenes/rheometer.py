@@ -233,6 +233,8 @@ def run(case: RheometerCase, out_dir: Path, quiet: bool = False) -> dict:
     finally:
         eng.close()
     summary = summarize(case, plan, rows, phi, n_particles, total_steps)
+    from pastex.engine.timestep import soft_warning
+
     soft = soft_warning(summary)
     summary["warnings"] = [soft] if soft else []
     if soft and not quiet:
@@ -320,35 +322,11 @@ def summarize(case, plan, rows, phi, n_particles, steps) -> dict:
 
 
 def hardness(case, plan, pressure: float) -> dict:
-    """Typical contact overlap against h_min, and the stiffness the time step allows.
+    """Contact overlap against h_min (:func:`pastex.engine.timestep.hardness`)."""
+    from pastex.engine.timestep import hardness as _hardness
 
-    The overlap estimate is ``P d^2 / kn`` (P the particle pressure, d the
-    small diameter): the force of a typical contact over the spring
-    constant. Where it is not small against the lubrication floor
-    ``h_min d_ij`` (small-small pair), the particles are soft on the scale
-    that sets the lubrication forces and the rheology departs from the
-    hard-particle limit the seed reports (near phi_c eta_r flattens:
-    docs/validation.md). While the time step is lubrication-limited, kn can
-    rise to ``kn (dt_contact / dt_lubrication)^2`` at no cost.
-    """
-    d = min(case.particles.diameters)
-    kn = case.contact.stiffness
-    overlap = pressure * d * d / kn if pressure > 0 else 0.0
-    floor = case.lubrication.h_min * 0.5 * d
-    free = kn * (plan.dt_contact / plan.dt_lubrication) ** 2 if plan.dt_lubrication else kn
-    return {"overlap_estimate": overlap, "overlap_over_h_min": overlap / floor,
-            "stiffness_free_up_to": max(kn, free)}
-
-
-def soft_warning(values: dict) -> str | None:
-    """Warning text when the estimated overlap exceeds 0.1 h_min, else None."""
-    ratio = values["overlap_over_h_min"]
-    if not ratio > 0.1:
-        return None
-    return (f"typical contact overlap ~{ratio:.2g} h_min (P d^2/kn = "
-            f"{values['overlap_estimate']:.2g}): the particles are soft on the lubrication "
-            f"scale; raise contact.stiffness (up to {values['stiffness_free_up_to']:.3g} keeps "
-            "the time step) for hard-particle rheology")
+    return _hardness(min(case.particles.diameters), case.contact.stiffness,
+                     case.lubrication.h_min, plan, pressure)
 
 
 def _reversal_figures(rows, tau_h_steady: float) -> dict:
