@@ -130,3 +130,31 @@ def test_hardness_estimate_and_soft_warning():
     # already contact-limited: no free stiffness beyond the present one
     assert hardness(case(1e4), NS(dt_contact=1e-6, dt_lubrication=1e-5), 1.0)[
         "stiffness_free_up_to"] == 1e4
+
+
+def test_reversal_protocol_small(tmp_path):
+    """Shear, stop, reverse (seed 4.2-4.3) on a small box: at cessation the
+    contact stress relaxes; right after the reversal the hydrodynamic stress
+    has the new sign and dominates the contacts (seed 4.3.2)."""
+    case = small_case(shear={"protocol": "reversal", "strain_forward": 0.8,
+                             "rest_strain": 0.1, "strain_reverse": 0.05,
+                             "reversal_resolution": 1e-4})
+    (tmp_path / "rev").mkdir()
+    s = rheometer.run(case, tmp_path / "rev", quiet=True)
+    rows = np.genfromtxt(tmp_path / "rev" / "timeseries.csv", delimiter=",", names=True,
+                         dtype=None, encoding=None)
+    phase = rows["phase"].astype(str)
+    tau_c = s["contact_shear_stress"]
+    assert s["hydrodynamic_shear_stress"] > 0 and tau_c > 0
+    rest = rows[phase == "rest"]
+    assert abs(rest["contact_shear_stress"][-1]) < 0.1 * tau_c
+    assert abs(rest["hydrodynamic_shear_stress"][-1]) < 0.1 * s["hydrodynamic_shear_stress"]
+    rev = rows[phase == "reverse"]
+    early = rev[rev["phase_strain"] <= 1e-3]
+    assert early.size >= 3
+    assert np.all(early["hydrodynamic_shear_stress"] < 0)
+    assert np.all(np.abs(early["hydrodynamic_shear_stress"]) > np.abs(early["contact_shear_stress"]))
+    for key in ("reversal_hydrodynamic_peak_ratio", "reversal_hydrodynamic_peak_strain",
+                "reversal_hydrodynamic_ratio_at_1e-04", "reversal_hydrodynamic_ratio_at_1e-03"):
+        assert math.isfinite(s[key]), key
+    assert s["reversal_hydrodynamic_peak_ratio"] >= s["reversal_hydrodynamic_ratio_at_1e-03"]

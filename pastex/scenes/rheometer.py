@@ -339,7 +339,13 @@ def _reversal_figures(rows, tau_h_steady: float) -> dict:
     ratio = th / tau_h_steady
     i_peak = int(np.argmax(ratio))
     recovered = np.flatnonzero(ratio >= 1.0)
-    return {
+    # the curve at the strains the seed discusses (fig. 4.1 inset), log-interpolated
+    at = {}
+    for target in (1e-5, 1e-4, 1e-3, 1e-2, 1e-1):
+        if g.size and g[0] <= target <= g[-1]:
+            at[f"reversal_hydrodynamic_ratio_at_{target:.0e}"] = float(
+                np.interp(math.log(target), np.log(g), ratio))
+    return {**at,
         "reversal_hydrodynamic_peak_ratio": float(ratio[i_peak]),
         "reversal_hydrodynamic_peak_strain": float(g[i_peak]),
         "reversal_hydrodynamic_recovery_strain": float(g[recovered[0]]) if recovered.size else math.nan,
