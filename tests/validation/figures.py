@@ -1,0 +1,118 @@
+"""Figures of the rheometer validation runs for docs/validation.md.
+
+Reads the summaries that ``tests/validation/test_rheology_seed.py`` keeps in
+``$PASTEX_VALIDATION_OUT`` and writes PNGs into ``docs/figures/``::
+
+    PASTEX_VALIDATION_OUT=runs/validation python tests/validation/figures.py
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+PHI_C = 0.585  # seed, mu_p = 1, d : 1.4 d
+
+
+def _summaries(root: Path, pattern: str):
+    out = []
+    for d in sorted(root.glob(pattern)):
+        f = d / "summary.json"
+        if f.exists():
+            out.append(json.loads(f.read_text()))
+    return out
+
+
+def viscosity_figure(root: Path, dest: Path) -> Path | None:
+    """eta_r against phi_c - phi (log-log), hard and soft particles, with slope -2."""
+    fig, ax = plt.subplots(figsize=(5.0, 4.0))
+    drawn = False
+    for pattern, label, marker in (("hard_eta_phi*", "kn = 2e7 (hard)", "o"),
+                                   ("eta_phi0*", "kn = 1e4 (soft)", "s")):
+        s = _summaries(root, pattern)
+        if not s:
+            continue
+        phi = np.array([x["volume_fraction"] for x in s])
+        eta = np.array([x["relative_viscosity"] for x in s])
+        err = np.array([x.get("relative_viscosity_stderr") or 0.0 for x in s])
+        ax.errorbar(PHI_C - phi, eta, yerr=err, fmt=marker, capsize=3, label=label,
+                    mfc="none" if "soft" in label else None)
+        drawn = True
+    if not drawn:
+        plt.close(fig)
+        return None
+    x = np.geomspace(0.01, 0.1, 20)
+    ref = _summaries(root, "hard_eta_phi0.50")
+    a = ref[0]["relative_viscosity"] * (PHI_C - 0.50) ** 2 if ref else 0.35
+    ax.plot(x, a * x ** -2.0, "k--", lw=1, label="seed: (phi_c - phi)^-2")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("phi_c - phi  (phi_c = 0.585)")
+    ax.set_ylabel("relative viscosity eta_r")
+    ax.set_title("mu_p = 1, 300 particles, St = 0.05")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = dest / "eta_phi.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def reversal_figure(root: Path, dest: Path) -> Path | None:
+    """|sigma^l| and |sigma^c| after reversal over their steady values (seed fig. 4.1 inset)."""
+    fig, ax = plt.subplots(figsize=(5.0, 4.0))
+    drawn = False
+    for name, style in (("hard_reversal", "-"), ("reversal", ":")):
+        d = root / name
+        if not (d / "summary.json").exists():
+            continue
+        s = json.loads((d / "summary.json").read_text())
+        with open(d / "timeseries.csv") as fh:
+            rows = [r for r in csv.DictReader(fh) if r["phase"] == "reverse"]
+        g = np.array([float(r["phase_strain"]) for r in rows])
+        th = -np.array([float(r["hydrodynamic_shear_stress"]) for r in rows])
+        tc = -np.array([float(r["contact_shear_stress"]) for r in rows])
+        tag = "hard" if name.startswith("hard") else "soft"
+        ax.plot(g, th / s["hydrodynamic_shear_stress"], "C0" + style, label=f"hydrodynamic ({tag})")
+        ax.plot(g, tc / s["contact_shear_stress"], "C1" + style, label=f"contact ({tag})")
+        drawn = True
+    if not drawn:
+        plt.close(fig)
+        return None
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.axhline(1.5, color="k", lw=0.8, ls="--")
+    for x in (1e-4, 1e-3):
+        ax.axvline(x, color="0.6", lw=0.8, ls=":")
+    ax.set_xscale("log")
+    ax.set_xlabel("strain after reversal")
+    ax.set_ylabel("|stress| / steady value")
+    ax.set_title("phi = 0.54, mu_p = 0.2 (seed: peak ~1.5 near 1e-3)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = dest / "reversal.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def main(argv=None) -> int:
+    root = Path(os.environ.get("PASTEX_VALIDATION_OUT", "runs/validation"))
+    dest = Path(__file__).resolve().parents[2] / "docs" / "figures"
+    dest.mkdir(parents=True, exist_ok=True)
+    for make in (viscosity_figure, reversal_figure):
+        path = make(root, dest)
+        print(f"{make.__name__}: {path or 'no runs found'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
