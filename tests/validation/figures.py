@@ -69,7 +69,7 @@ def viscosity_figure(root: Path, dest: Path) -> Path | None:
 
 def reversal_figure(root: Path, dest: Path) -> Path | None:
     """|sigma^l| and |sigma^c| after reversal over their steady values (seed fig. 4.1 inset)."""
-    fig, ax = plt.subplots(figsize=(5.0, 4.0))
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9.5, 4.0))
     drawn = False
     for name, style in (("hard_reversal", "-"), ("reversal", ":")):
         d = root / name
@@ -84,6 +84,9 @@ def reversal_figure(root: Path, dest: Path) -> Path | None:
         tag = "hard" if name.startswith("hard") else "soft"
         ax.plot(g, th / s["hydrodynamic_shear_stress"], "C0" + style, label=f"hydrodynamic ({tag})")
         ax.plot(g, tc / s["contact_shear_stress"], "C1" + style, label=f"contact ({tag})")
+        total = s["hydrodynamic_shear_stress"] + s["contact_shear_stress"]
+        ax2.plot(g, th / total, "C0" + style, label=f"hydrodynamic ({tag})")
+        ax2.plot(g, tc / total, "C1" + style, label=f"contact ({tag})")
         drawn = True
     if not drawn:
         plt.close(fig)
@@ -95,8 +98,19 @@ def reversal_figure(root: Path, dest: Path) -> Path | None:
     ax.set_xscale("log")
     ax.set_xlabel("strain after reversal")
     ax.set_ylabel("|stress| / steady value")
-    ax.set_title("phi = 0.54, mu_p = 0.2 (seed: peak ~1.5 near 1e-3)")
+    ax.set_title("over each part's steady value (seed: ~1.5 near 1e-3)", fontsize=9)
     ax.legend(fontsize=8)
+    ax2.axhline(0.6, color="k", lw=0.8, ls="--", label="seed peak ~0.6")
+    ax2.axhline(0.4, color="k", lw=0.8, ls=":", label="seed steady hydrodynamic ~0.4")
+    for x in (1e-4, 1e-3):
+        ax2.axvline(x, color="0.6", lw=0.8, ls=":")
+    ax2.set_xscale("log")
+    ax2.set_ylim(0.0, 1.5)
+    ax2.set_xlabel("strain after reversal")
+    ax2.set_ylabel("|stress| / steady total shear stress")
+    ax2.set_title("over the steady total (seed fig. 4.1 scale)", fontsize=9)
+    ax2.legend(fontsize=7)
+    fig.suptitle("shear reversal, phi = 0.54, mu_p = 0.2")
     fig.tight_layout()
     path = dest / "reversal.png"
     fig.savefig(path, dpi=120)
