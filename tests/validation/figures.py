@@ -36,8 +36,9 @@ def viscosity_figure(root: Path, dest: Path) -> Path | None:
     """eta_r against phi_c - phi (log-log), hard and soft particles, with slope -2."""
     fig, ax = plt.subplots(figsize=(5.0, 4.0))
     drawn = False
-    for pattern, label, marker in (("hard_eta_phi*", "kn = 2e7 (hard)", "o"),
-                                   ("eta_phi0*", "kn = 1e4 (soft)", "s")):
+    for pattern, label, marker in (("hard_eta_phi0.5?", "kn = 2e7 (hard), 300 particles", "o"),
+                                   ("hard_eta_phi*_n*", "kn = 2e7 (hard), 1000 particles", "D"),
+                                   ("eta_phi0*", "kn = 1e4 (soft), 300 particles", "s")):
         s = _summaries(root, pattern)
         if not s:
             continue
@@ -58,7 +59,7 @@ def viscosity_figure(root: Path, dest: Path) -> Path | None:
     ax.set_yscale("log")
     ax.set_xlabel("phi_c - phi  (phi_c = 0.585)")
     ax.set_ylabel("relative viscosity eta_r")
-    ax.set_title("mu_p = 1, 300 particles, St = 0.05")
+    ax.set_title("mu_p = 1, St = 0.05, h_min = 0.001 d_ij")
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = dest / "eta_phi.png"

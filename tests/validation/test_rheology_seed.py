@@ -61,20 +61,24 @@ def shear_case(phi, friction, h_min, stokes, strain, count, seed=11, h_max=0.05,
 PHIS = (0.50, 0.53, 0.55, 0.56, 0.57)
 #: total strain per point: the strain to steady state and the fluctuations
 #: grow near phi_c
-STRAINS = (2.0, 2.0, 2.0, 4.0, 4.0)
+STRAINS = (2.0, 2.0, 2.0, 4.0, 3.0)
+#: particles per point: at phi = 0.57 a 300-particle box (edge ~7 d) jams
+#: intermittently (bursts of eta_r ~ 1e5 within strain 4: a finite-size
+#: effect, docs/validation.md), so the densest point uses 1000
+COUNTS = (300, 300, 300, 300, 1000)
 
 
 def test_viscosity_diverges_near_phi_c(tmp_path):
     """Seed ch. 2-3: eta_r ~ (phi_c - phi)^-2 with phi_c ~ 0.585 for mu_p = 1.
 
-    300 particles, h_min = 0.001 d_ij, h_max = 0.05 d_ij (seed ch. 3), St =
-    0.05, hard particles, strain 2 per point (4 for the two densest; ~8 and
-    ~16 min on one core).
+    h_min = 0.001 d_ij, h_max = 0.05 d_ij (seed ch. 3), St = 0.05, hard
+    particles; 300 particles to strain 2 (4 at phi = 0.56; 6-22 min each on
+    one core), 1000 particles to strain 3 at phi = 0.57 (~30 min).
     """
     eta = []
-    for phi, strain in zip(PHIS, STRAINS):
-        s = run_case(tmp_path, f"hard_eta_phi{phi:.2f}",
-                     shear_case(phi, 1.0, 1e-3, 0.05, strain, 300))
+    for phi, strain, count in zip(PHIS, STRAINS, COUNTS):
+        name = f"hard_eta_phi{phi:.2f}" + ("" if count == 300 else f"_n{count}")
+        s = run_case(tmp_path, name, shear_case(phi, 1.0, 1e-3, 0.05, strain, count))
         eta.append(s["relative_viscosity"])
     phi = np.array(PHIS)
     eta = np.array(eta)
