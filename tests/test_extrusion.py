@@ -83,8 +83,9 @@ def runs(tmp_path_factory):
         _cache[name] = extrusion.run(case, out, quiet=True)
         if keep is not None and not keep.exists():
             keep.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copytree(out, keep.with_name(keep.name + ".part"), dirs_exist_ok=True)
-            os.replace(keep.with_name(keep.name + ".part"), keep)
+            part = keep.with_name(keep.name + ".part")
+            shutil.copytree(out, part, dirs_exist_ok=True)
+            os.replace(part, keep)
         return _cache[name]
     return get
 

@@ -61,10 +61,12 @@ class ContactModel:
         coefficients), ``gran/hooke/history`` (one coefficient set for all
         pairs; the same Hookean spring, tangential spring and Coulomb cap,
         about twice as fast) or ``auto``: ``gran/hooke/history`` when every
-        pair has the same friction, else ``granular``. The two differ only
-        in how the tangential spring is turned with the contact plane
-        (``granular`` keeps its length, ``gran/hooke/history`` projects it),
-        a second-order effect in the rotation per step.
+        pair has the same friction, else ``granular``. The two differ in
+        the lever arm of the tangential force (``gran/hooke/history`` the
+        radius a_i, as seed eq. 4.3c; ``granular`` the contact point
+        a_i - delta/2) and in how the tangential spring is turned with the
+        contact plane (``granular`` keeps its length, ``gran/hooke/history``
+        projects it, second order in the rotation per step).
     """
 
     stiffness: float

@@ -342,6 +342,8 @@ def contact_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, stiffness: float,
     history : ndarray, shape (N, 3)
         Tangential displacement after the step [length].
     """
+    if lever not in ("contact", "radius"):
+        raise ValueError(f"lever must be 'contact' or 'radius', not {lever!r}")
     x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, r, n = _pair_geometry(
         x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j)
     delta = a_i + a_j - r
@@ -363,8 +365,6 @@ def contact_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, stiffness: float,
     history = np.where((f_t_mag > cap)[:, None], -f_t / tangential_stiffness, history)
     f_t = np.where(touching[:, None], f_t, 0.0)
     force_i = f_n[:, None] * n + f_t
-    if lever not in ("contact", "radius"):
-        raise ValueError(f"lever must be 'contact' or 'radius', not {lever!r}")
     shift = 0.5 * delta if lever == "contact" else 0.0
     lever_i = a_i - shift
     lever_j = a_j - shift

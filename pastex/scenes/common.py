@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from pastex.case import param
 from pastex.engine.forcefield import LUBRICATION_KINDS, ContactModel, LubricationModel
@@ -58,3 +61,15 @@ class TimeSection:
                                       lo=5.0)
     lubrication_safety: float = param(0.5, "-", "fraction of the Gershgorin lubrication bound used",
                                       lo=0, lo_open=True, hi=1.0)
+
+
+def block_mean(x, blocks: int = 8):
+    """Mean of a time series and its standard error from ``blocks`` block averages.
+
+    Returns ``(mean, nan)`` when the series has fewer than two samples per block.
+    """
+    x = np.asarray(x, float)
+    if x.size < 2 * blocks:
+        return float(x.mean()), math.nan
+    b = np.array([c.mean() for c in np.array_split(x, blocks)])
+    return float(x.mean()), float(b.std(ddof=1) / math.sqrt(blocks))

@@ -44,7 +44,7 @@ import numpy as np
 from pastex.case import param
 from pastex.errors import InputError, RunFailed
 from pastex.geometries.die import PRESETS, SquareEntryDie
-from pastex.scenes.common import ContactSection, LubricationSection, TimeSection
+from pastex.scenes.common import ContactSection, LubricationSection, TimeSection, block_mean
 
 #: random close packing of the bidisperse paste: no billet can start denser
 RANDOM_CLOSE_PACKING = 0.64
@@ -895,13 +895,10 @@ def _half_drift(x: np.ndarray, blocks: int):
     between neighbouring intervals does not shrink it).
     """
     h = len(x) // 2
-    a, b = x[:h], x[len(x) - h:]
     k = max(2, min(blocks, h // 2))
-    se2 = 0.0
-    for half in (a, b):
-        means = np.array([blk.mean() for blk in np.array_split(half, k)])
-        se2 += means.var(ddof=1) / k
-    return float(b.mean() - a.mean()), float(math.sqrt(se2))
+    mean_a, se_a = block_mean(x[:h], k)
+    mean_b, se_b = block_mean(x[len(x) - h:], k)
+    return mean_b - mean_a, math.hypot(se_a, se_b)
 
 
 def _steady(particles: np.ndarray, flow: np.ndarray, blocks: int = 8):
@@ -914,7 +911,7 @@ def _steady(particles: np.ndarray, flow: np.ndarray, blocks: int = 8):
     whole particles leaving, a few per interval, so its interval values
     scatter by tens of percent (counting noise alone is ~1/sqrt(particles
     per interval)); a fixed 10% bound on the halves would call a stationary
-    but noisy flow unsteady about one time in three.
+    but noisy flow unsteady about half the time (docs/extrusion.md).
 
     Returns
     -------

@@ -36,7 +36,7 @@ import numpy as np
 
 from pastex.case import param
 from pastex.errors import InputError, RunFailed
-from pastex.scenes.common import ContactSection, LubricationSection, TimeSection
+from pastex.scenes.common import ContactSection, LubricationSection, TimeSection, block_mean
 
 
 @dataclass(frozen=True)
@@ -265,15 +265,6 @@ def _row(ph: _Phase, strain, phase_strain, t, vec, eta) -> dict:
     return row
 
 
-def _block_mean(x: np.ndarray, blocks: int = 8):
-    """Mean and its standard error from block averages."""
-    x = np.asarray(x, float)
-    if x.size < 2 * blocks:
-        return float(x.mean()), math.nan
-    b = np.array([c.mean() for c in np.array_split(x, blocks)])
-    return float(x.mean()), float(b.std(ddof=1) / math.sqrt(blocks))
-
-
 def summarize(case, plan, rows, phi, n_particles, steps) -> dict:
     """Steady-state averages (and reversal figures) from the time series."""
     s = case.shear
@@ -283,10 +274,10 @@ def summarize(case, plan, rows, phi, n_particles, steps) -> dict:
     r = [x for x in r if x["phase_strain"] > start] or r[-1:]
     col = {k: np.array([x[k] for x in r]) for k in r[0]} if r else {}
     eta = case.lubrication.viscosity
-    tau, tau_err = _block_mean(col["shear_stress"])
-    tau_c, _ = _block_mean(col["contact_shear_stress"])
-    tau_h, _ = _block_mean(col["hydrodynamic_shear_stress"])
-    pres, _ = _block_mean(col["pressure"])
+    tau, tau_err = block_mean(col["shear_stress"])
+    tau_c, _ = block_mean(col["contact_shear_stress"])
+    tau_h, _ = block_mean(col["hydrodynamic_shear_stress"])
+    pres, _ = block_mean(col["pressure"])
     out = {
         "scene": "rheometer",
         "title": case.title,
