@@ -23,6 +23,8 @@ def rheo(**sections):
     (rheo(particles={"volume_fraction": 0.8}), "particles.volume_fraction = 0.8 is out of range"),
     (rheo(particles={"volume_fraction": 0.0}), "particles.volume_fraction = 0.0 is out of range"),
     (rheo(lubrication={"h_min": 0.05, "h_max": 0.05}), "lubrication.h_min = 0.05 must be smaller"),
+    (rheo(lubrication={"model": "lammps_poly", "velocity": "centre"}), "lubrication.velocity"),
+    (rheo(lubrication={"velocity": "center"}), "lubrication.velocity"),
     (rheo(particles={"count": 10.5}), "particles.count must be an integer"),
     (rheo(particles={"diameters": [1.4, 1.0]}), "particles.diameters must list the small"),
     (rheo(particles={"diameters": [1.0]}), "particles.diameters must have 2 entries"),

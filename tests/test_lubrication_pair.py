@@ -42,7 +42,7 @@ B_HAT = np.cross(N_HAT, T_HAT)
 
 
 def run_pair(a, x, v, w, kind="full", swap=False, steps=0, extra=(), newton="on",
-             one_type=False, contact_style="auto"):
+             one_type=False, contact_style="auto", velocity="surface"):
     """Forces and torques of two spheres from LAMMPS.
 
     Parameters
@@ -64,6 +64,8 @@ def run_pair(a, x, v, w, kind="full", swap=False, steps=0, extra=(), newton="on"
         plugin computes the coefficients per pair instead of from its table.
     contact_style : str
         Pair style of the contacts (:class:`ContactModel` ``style``).
+    velocity : str
+        Relative velocity of the shear term (:class:`LubricationModel`).
 
     Returns
     -------
@@ -92,7 +94,7 @@ def run_pair(a, x, v, w, kind="full", swap=False, steps=0, extra=(), newton="on"
         cmds.append("set atom {} omega {:.17g} {:.17g} {:.17g}".format(atom_id, *w[k]))
     cmds += load_commands()
     cmds += pair_commands(ContactModel(KN, MU, style=contact_style),
-                          LubricationModel(ETA, H_MIN, H_MAX, kind), types)
+                          LubricationModel(ETA, H_MIN, H_MAX, kind, velocity), types)
     cmds += ["neighbor 0.2 bin", f"timestep {DT}", *extra, f"run {steps}"]
     for c in cmds:
         lmp.command(c)
@@ -108,11 +110,12 @@ def run_pair(a, x, v, w, kind="full", swap=False, steps=0, extra=(), newton="on"
     return {"f": out_f, "t": out_t, "lmp": lmp}
 
 
-def reference(a, x, v, w, kind="full", contact_steps=0, contact_style="granular"):
+def reference(a, x, v, w, kind="full", contact_steps=0, contact_style="granular",
+              velocity="surface"):
     """Forces and torques on spheres 0 and 1 from the NumPy reference."""
     lever = "radius" if contact_style == "gran/hooke/history" else "contact"
     f_l, t_li, t_lj = ref.lubrication_forces(x[0], x[1], v[0], v[1], w[0], w[1],
-                                             a[0], a[1], ETA, H_MIN, H_MAX, kind)
+                                             a[0], a[1], ETA, H_MIN, H_MAX, kind, velocity)
     f_c, t_ci, t_cj, _ = ref.contact_forces(x[0], x[1], v[0], v[1], w[0], w[1], a[0], a[1],
                                             KN, KT, MU, dt=DT * contact_steps, lever=lever)
     f_i = (f_l + f_c)[0]
@@ -197,6 +200,59 @@ def test_lubrication_matches_reference(kind, beta, gap, motion):
     check(out, f_ref, t_ref, a)
     # Newton's third law to round-off
     assert np.max(np.abs(out["f"][0] + out["f"][1])) <= 1e-14 * np.max(np.abs(out["f"]))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("beta", [1.0, 1.5])
+@pytest.mark.parametrize("gap", (0.0005, 0.01, 0.049))
+@pytest.mark.parametrize("motion", ("slide", "rotate", "corotate", "combined"))
+def test_centre_velocity_matches_reference(kind, beta, gap, motion):
+    """``velocity centre`` (seed eqs. 2.2b, 4.1a as printed): the shear term
+    sees v_i - v_j only; spins act through the pump and the torques alone."""
+    a, x, v, w = configuration(beta, gap, motion)
+    out = run_pair(a, x, v, w, kind, velocity="centre")
+    out["lmp"].close()
+    f_ref, t_ref = reference(a, x, v, w, kind, velocity="centre")
+    if motion == "corotate" or (kind == "simple" and motion == "rotate"):
+        # no translation, and no pump (equal spins, or the simple model):
+        # nothing at all, where the surface velocity would shear the film
+        assert np.max(np.abs(out["f"])) < 1e-12 and np.max(np.abs(out["t"])) < 1e-12
+        assert np.max(np.abs(f_ref)) < 1e-12 and np.max(np.abs(t_ref)) < 1e-12
+        return
+    assert max(np.max(np.abs(f_ref)), np.max(np.abs(t_ref))) > 1e-3
+    check(out, f_ref, t_ref, a)
+    if motion == "rotate":
+        # spins alone move no centre: no force at all
+        assert np.max(np.abs(out["f"])) < 1e-14 * np.max(np.abs(out["t"]))
+    assert np.max(np.abs(out["f"][0] + out["f"][1])) <= 1e-14 * np.max(np.abs(out["f"]))
+
+
+@pytest.mark.parametrize("beta", [1.0, 1.5])
+def test_rigid_rotation_of_a_pair_is_force_free_only_with_surface_velocity(beta):
+    """A pair turning as one rigid body (orbit and spins at the same rate)
+    shears no fluid film: with the surface velocity the force is the
+    O(h) residue of the gap, with centre velocities it is a full shear force."""
+    a, x, v, w = configuration(beta, 0.01, "slide")
+    omega = 0.7 * B_HAT
+    centre = 0.5 * (x[0] + x[1])
+    v = [np.cross(omega, x[k] - centre) for k in (0, 1)]
+    w = [omega, omega]
+    forces = {}
+    for velocity in ("surface", "centre"):
+        out = run_pair(a, x, v, w, "full", velocity=velocity)
+        out["lmp"].close()
+        forces[velocity] = np.linalg.norm(out["f"][0])
+    d_ij = 2.0 * a[0] * a[1] / (a[0] + a[1])
+    # what is left: the film's own thickness h = 0.01 d_ij turning with the pair
+    assert forces["surface"] < 0.02 * d_ij / (a[0] + a[1]) * forces["centre"]
+    assert forces["centre"] > 1e-2
+
+
+def test_velocity_option_needs_the_plugin():
+    with pytest.raises(ValueError, match="velocity"):
+        LubricationModel(ETA, H_MIN, H_MAX, "lammps_poly", "centre")
+    with pytest.raises(ValueError, match="velocity"):
+        LubricationModel(ETA, H_MIN, H_MAX, "full", "center")
 
 
 @pytest.mark.parametrize("kind", KINDS)

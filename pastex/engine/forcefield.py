@@ -34,6 +34,8 @@ LUBRICATION_KINDS = ("full", "simple", "jeffrey", "lammps_poly", "none")
 
 #: lubrication kinds computed by the pastex plugin pair style
 PLUGIN_KINDS = ("full", "simple", "jeffrey")
+#: relative velocity of the shear term (``LubricationModel.velocity``)
+VELOCITY_KINDS = ("surface", "centre")
 
 #: LAMMPS pair styles that can carry the contact model
 CONTACT_STYLES = ("auto", "granular", "gran/hooke/history")
@@ -120,16 +122,26 @@ class LubricationModel:
         Outer cutoff h_max in units of d_ij [-].
     kind : str
         One of ``full``, ``simple``, ``jeffrey``, ``lammps_poly``, ``none``.
+    velocity : str
+        Relative velocity that drives the shear term: ``surface`` (at the
+        points of closest approach, spins included; frame invariant) or
+        ``centre`` (v_i - v_j, as printed in seed eqs. 2.2b and 4.1a). Plugin
+        kinds only.
     """
 
     viscosity: float
     h_min: float = 1e-3
     h_max: float = 0.05
     kind: str = "full"
+    velocity: str = "surface"
 
     def __post_init__(self):
         if self.kind not in LUBRICATION_KINDS:
             raise ValueError(f"lubrication kind {self.kind!r} not in {LUBRICATION_KINDS}")
+        if self.velocity not in VELOCITY_KINDS:
+            raise ValueError(f"lubrication velocity {self.velocity!r} not in {VELOCITY_KINDS}")
+        if self.velocity != "surface" and self.kind not in PLUGIN_KINDS:
+            raise ValueError(f"lubrication velocity {self.velocity!r} needs one of {PLUGIN_KINDS}")
 
 
 def reduced_diameter(d_i: float, d_j: float) -> float:
@@ -181,7 +193,8 @@ def pair_commands(contact: ContactModel, lubrication: LubricationModel,
     else:
         cmds = [f"pair_style hybrid/overlay {head} {PLUGIN_PAIR_STYLE} "
                 f"{lubrication.viscosity:.17g} {lubrication.h_min:.17g} "
-                f"{lubrication.h_max:.17g} {kind}"]
+                f"{lubrication.h_max:.17g} {kind}"
+                + ("" if lubrication.velocity == "surface" else f" velocity {lubrication.velocity}")]
         prefix = f"{style} "
     if style == "gran/hooke/history":
         cmds.append(f"pair_coeff * * {prefix}".rstrip())

@@ -256,7 +256,8 @@ def _pair_geometry(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j):
 
 
 def lubrication_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, viscosity: float,
-                       h_min: float, h_max: float, kind: str = "full"):
+                       h_min: float, h_max: float, kind: str = "full",
+                       velocity: str = "surface"):
     """Lubrication force and torques of pairs, vectorised over pairs.
 
     Parameters
@@ -274,6 +275,11 @@ def lubrication_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, viscosity: float,
     h_min, h_max : float
         Cutoffs in units of d_ij [-].
     kind : {'full', 'simple', 'jeffrey'}
+    velocity : {'surface', 'centre'}
+        ``surface``: the shear term sees the velocity difference of the
+        surfaces at the points of closest approach, spins included;
+        ``centre``: only v_i - v_j (seed eqs. 2.2b and 4.1a as printed).
+        The torques are the same lever-arm torques in both cases.
 
     Returns
     -------
@@ -282,13 +288,17 @@ def lubrication_forces(x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, viscosity: float,
     torque_i, torque_j : ndarray, shape (N, 3)
         Torques on i and j [force length].
     """
+    if velocity not in ("surface", "centre"):
+        raise ValueError(f"velocity must be 'surface' or 'centre', not {velocity!r}")
     x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j, r, n = _pair_geometry(
         x_i, x_j, v_i, v_j, w_i, w_j, a_i, a_j)
     h = r - a_i - a_j
     res = resistances(a_i, a_j, h, h_min, h_max, kind)
     lev_i = res.lever_i[:, None]
     lev_j = res.lever_j[:, None]
-    dv = (v_i - v_j + np.cross(w_i, -lev_i * n) - np.cross(w_j, lev_j * n))
+    dv = v_i - v_j
+    if velocity == "surface":
+        dv = dv + np.cross(w_i, -lev_i * n) - np.cross(w_j, lev_j * n)
     dv_n = np.sum(dv * n, axis=1)
     dv_t = dv - dv_n[:, None] * n
     force_i = -6.0 * np.pi * viscosity * (res.squeeze[:, None] * dv_n[:, None] * n

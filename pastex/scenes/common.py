@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pastex.case import param
-from pastex.engine.forcefield import LUBRICATION_KINDS, ContactModel, LubricationModel
+from pastex.engine.forcefield import (LUBRICATION_KINDS, PLUGIN_KINDS, VELOCITY_KINDS, ContactModel,
+                                      LubricationModel)
 from pastex.errors import InputError
 
 
@@ -35,15 +36,22 @@ class LubricationSection:
     h_min: float = param(1.0e-3, "d_ij", "inner cutoff: gaps below it use h_min "
                          "(d_ij = d_i d_j/(d_i + d_j))", lo=0, lo_open=True)
     h_max: float = param(0.05, "d_ij", "outer cutoff: no lubrication beyond it", lo=0, lo_open=True)
+    velocity: str = param("surface", "-", "relative velocity of the shear term: surface: at the "
+                          "closest points, spins included (frame invariant); centre: v_i - v_j "
+                          "as printed in seed eqs. 2.2b and 4.1a (plugin models only)",
+                          choices=VELOCITY_KINDS)
 
     def validate(self, prefix):
+        if self.velocity != "surface" and self.model not in PLUGIN_KINDS:
+            raise InputError(f"{prefix}.velocity = {self.velocity!r} needs a pastex model "
+                             f"({', '.join(PLUGIN_KINDS)}), not {prefix}.model = {self.model!r}")
         if self.h_min >= self.h_max:
             raise InputError(f"{prefix}.h_min = {self.h_min} must be smaller than "
                              f"{prefix}.h_max = {self.h_max}")
 
     def as_model(self) -> LubricationModel:
         return LubricationModel(viscosity=self.viscosity, h_min=self.h_min,
-                                h_max=self.h_max, kind=self.model)
+                                h_max=self.h_max, kind=self.model, velocity=self.velocity)
 
 
 @dataclass(frozen=True)

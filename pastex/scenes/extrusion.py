@@ -882,7 +882,9 @@ class ExtrusionRun:
                     "hydrodynamic_split": self.has_hydro,
                     "billet_volume_fraction": self.billet_volume_fraction,
                     "back_wall_x": self.x_back,
-                    "lubrication_model": case.lubrication.model, "h_min": case.lubrication.h_min})
+                    "lubrication_model": case.lubrication.model,
+                    "lubrication_velocity": case.lubrication.velocity,
+                    "h_min": case.lubrication.h_min})
         return out
 
 

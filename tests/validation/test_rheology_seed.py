@@ -61,19 +61,19 @@ def shear_case(phi, friction, h_min, stokes, strain, count, seed=11, h_max=0.05,
 PHIS = (0.50, 0.53, 0.55, 0.56, 0.57)
 #: total strain per point: the strain to steady state and the fluctuations
 #: grow near phi_c
-STRAINS = (2.0, 2.0, 2.0, 4.0, 3.0)
+STRAINS = (2.0, 2.0, 2.0, 3.0, 3.0)
 #: particles per point: at phi = 0.57 a 300-particle box (edge ~7 d) jams
 #: intermittently (bursts of eta_r ~ 1e5 within strain 4: a finite-size
-#: effect, docs/validation.md), so the densest point uses 1000
-COUNTS = (300, 300, 300, 300, 1000)
+#: effect, docs/validation.md), so the two points nearest phi_c use 1000
+COUNTS = (300, 300, 300, 1000, 1000)
 
 
 def test_viscosity_diverges_near_phi_c(tmp_path):
     """Seed ch. 2-3: eta_r ~ (phi_c - phi)^-2 with phi_c ~ 0.585 for mu_p = 1.
 
     h_min = 0.001 d_ij, h_max = 0.05 d_ij (seed ch. 3), St = 0.05, hard
-    particles; 300 particles to strain 2 (4 at phi = 0.56; 6-22 min each on
-    one core), 1000 particles to strain 3 at phi = 0.57 (~30 min).
+    particles; 300 particles to strain 2 (6-7 min each on one core), 1000
+    particles to strain 3 at phi = 0.56 and 0.57 (~30-55 min each).
     """
     eta = []
     for phi, strain, count in zip(PHIS, STRAINS, COUNTS):

@@ -70,6 +70,7 @@ PairLubricatePastex::PairLubricatePastex(LAMMPS *lmp) : Pair(lmp)
   one_coeff = 0;
   eta = hmin = hmax = 0.0;
   model = FULL;
+  velocity = SURFACE;
   cut_user = nullptr;
   maxrad = nullptr;
   table = nullptr;
@@ -116,14 +117,15 @@ void PairLubricatePastex::allocate()
 
 /* ----------------------------------------------------------------------
    pair_style lubricate/pastex eta_f h_min h_max full|simple|jeffrey
+              [velocity surface|centre]
 ------------------------------------------------------------------------- */
 
 void PairLubricatePastex::settings(int narg, char **arg)
 {
-  if (narg != 4)
+  if (narg != 4 && narg != 6)
     error->all(FLERR,
                "Illegal pair_style lubricate/pastex command: "
-               "expected eta_f h_min h_max full|simple|jeffrey");
+               "expected eta_f h_min h_max full|simple|jeffrey [velocity surface|centre]");
   eta = utils::numeric(FLERR, arg[0], false, lmp);
   hmin = utils::numeric(FLERR, arg[1], false, lmp);
   hmax = utils::numeric(FLERR, arg[2], false, lmp);
@@ -136,6 +138,19 @@ void PairLubricatePastex::settings(int narg, char **arg)
   else
     error->all(FLERR, "Pair lubricate/pastex model must be 'full', 'simple' or 'jeffrey', not '{}'",
                arg[3]);
+  velocity = SURFACE;
+  if (narg == 6) {
+    if (strcmp(arg[4], "velocity") != 0)
+      error->all(FLERR, "Illegal pair_style lubricate/pastex keyword '{}': expected 'velocity'",
+                 arg[4]);
+    if (strcmp(arg[5], "surface") == 0)
+      velocity = SURFACE;
+    else if (strcmp(arg[5], "centre") == 0)
+      velocity = CENTRE;
+    else
+      error->all(FLERR, "Pair lubricate/pastex velocity must be 'surface' or 'centre', not '{}'",
+                 arg[5]);
+  }
   if (eta <= 0.0) error->all(FLERR, "Pair lubricate/pastex: eta_f must be > 0");
   if (hmin <= 0.0) error->all(FLERR, "Pair lubricate/pastex: h_min must be > 0");
   if (hmax <= hmin) error->all(FLERR, "Pair lubricate/pastex: h_max must be > h_min");
@@ -345,6 +360,8 @@ void PairLubricatePastex::compute(int eflag, int vflag)
   const double six_pi_eta = 6.0 * PASTEX_PI * eta;
   const double eight_pi_eta = 8.0 * PASTEX_PI * eta;
   const bool pump = (model != SIMPLE);
+  // 1: the spins move the surfaces (frame invariant); 0: centre velocities only
+  const double spin = (velocity == SURFACE) ? 1.0 : 0.0;
   Coeffs cpair;
 
   for (int ii = 0; ii < inum; ii++) {
@@ -411,12 +428,13 @@ void PairLubricatePastex::compute(int eflag, int vflag)
 
       // surface velocity difference at the point of closest approach:
       // v_i + w_i x (-a_i n) - v_j - w_j x (a_j n) = v_i - v_j - (a_i w_i + a_j w_j) x n
+      // (velocity centre: spin = 0, dv = v_i - v_j)
       const double *const vj = v + 3 * j;
       const double *const wj = omega + 3 * j;
       const double levi = c->lev_i, levj = c->lev_j;
-      const double wsx = levi * wi0 + levj * wj[0];
-      const double wsy = levi * wi1 + levj * wj[1];
-      const double wsz = levi * wi2 + levj * wj[2];
+      const double wsx = spin * (levi * wi0 + levj * wj[0]);
+      const double wsy = spin * (levi * wi1 + levj * wj[1]);
+      const double wsz = spin * (levi * wi2 + levj * wj[2]);
       const double dvx = vi0 - vj[0] - (wsy * nz - wsz * ny);
       const double dvy = vi1 - vj[1] - (wsz * nx - wsx * nz);
       const double dvz = vi2 - vj[2] - (wsx * ny - wsy * nx);

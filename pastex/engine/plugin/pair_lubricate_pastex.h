@@ -60,11 +60,14 @@ class PairLubricatePastex : public Pair {
 
  protected:
   enum { FULL = 0, SIMPLE = 1, JEFFREY = 2 };
+  enum { SURFACE = 0, CENTRE = 1 };
 
   double eta;     // fluid viscosity eta_f [force time / length^2]
   double hmin;    // inner cutoff, units of d_ij [-]
   double hmax;    // outer cutoff, units of d_ij [-]
   int model;      // FULL, SIMPLE or JEFFREY
+  int velocity;   // SURFACE: dv at the closest points (spins included);
+                  // CENTRE: dv = v_i - v_j, as printed in seed eqs. 2.2, 4.1a
 
   double **cut_user;    // optional user cutoff per type pair [length], 0 = none
   double *maxrad;       // largest radius of each type at init [length]
