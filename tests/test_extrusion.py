@@ -172,6 +172,8 @@ def test_short_run_flows_through_the_die(runs):
     assert s["reduced_shear_rate"] < 1e-3 and s["stokes_number"] < 0.2
     # hard on the lubrication scale too: overlaps P d^2/kn well below h_min d_ij
     assert s["overlap_over_h_min"] < 0.1
+    # the run's warnings are kept in the summary (none for this run)
+    assert isinstance(s["warnings"], list) and not any("soft" in w for w in s["warnings"])
     assert s["extrudate_flow_rate"] > 0
     assert s["hydrodynamic_split"] is True
 

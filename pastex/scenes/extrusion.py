@@ -853,11 +853,14 @@ class ExtrusionRun:
         eta = case.lubrication.viscosity
         out["die_shear_rate"] = gdot
         out["stokes_number"] = plan.density * abs(gdot) / eta
-        if out["stokes_number"] > case.time.stokes_max and not self.quiet:
-            print(f"pastex extrusion: warning: measured St = {out['stokes_number']:.3g} above "
-                  f"time.stokes_max = {case.time.stokes_max:g} (the rate estimate was low): "
-                  "set run.rate_estimate to the measured die_shear_rate "
-                  f"{gdot:.4g} to rerun at the bound", flush=True)
+        warnings = list(plan.warnings)
+        if out["stokes_number"] > case.time.stokes_max:
+            warnings.append(f"measured St = {out['stokes_number']:.3g} above "
+                            f"time.stokes_max = {case.time.stokes_max:g} (the rate estimate was "
+                            "low): set run.rate_estimate to the measured die_shear_rate "
+                            f"{gdot:.4g} to rerun at the bound")
+            if not self.quiet:
+                print(f"pastex extrusion: warning: {warnings[-1]}", flush=True)
         out["reduced_shear_rate"] = abs(gdot) / math.sqrt(case.contact.stiffness / plan.density)
         from pastex.engine.timestep import hardness, soft_warning
 
@@ -866,8 +869,11 @@ class ExtrusionRun:
                             case.lubrication.h_min, plan,
                             p_top if math.isfinite(p_top) else 0.0))
         soft = soft_warning(out)
-        if soft and not self.quiet:
-            print(f"pastex extrusion: warning: {soft}", flush=True)
+        if soft:
+            warnings.append(soft)
+            if not self.quiet:
+                print(f"pastex extrusion: warning: {soft}", flush=True)
+        out["warnings"] = warnings
         p_die = out["pressure_drop_die"]
         out["viscous_number"] = eta * abs(gdot) / p_die if p_die and p_die > 0 else math.nan
         if case.drive.kind == "ram":

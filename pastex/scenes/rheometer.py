@@ -16,7 +16,8 @@ reversal
     affine profile of the new rate and the spins to zero: the model has no
     one-body drag toward the affine flow, so without the reset the new rate
     only diffuses in from the periodic images over a strain of order
-    St (L/d)^2/eta_r. Samples after the reversal are log-spaced from
+    St (L/d)^2/eta_r (``shear.reset_velocities = false`` skips the reset,
+    to compare). Samples after the reversal are log-spaced from
     ``shear.reversal_resolution`` so the 1e-4 to 1e-3 strain transient is seen.
 
 Each step: velocity-Verlet (``fix nve/sphere``) -> box deformation ->
@@ -68,6 +69,7 @@ class ShearSection:
     strain_reverse: float = param(2.0, "-", "reversal: strain sheared after reversing", lo=0, lo_open=True)
     samples_per_strain: int = param(100, "-", "stress samples (interval averages) per unit strain", lo=1)
     reversal_resolution: float = param(1.0e-5, "-", "reversal: strain of the first sample interval after a rate change; intervals then double", lo=0, lo_open=True)
+    reset_velocities: bool = param(True, "-", "reversal: at cessation and at reversal set the velocities to the affine profile of the new rate and the spins to zero; false: the particles keep theirs and the new rate enters through the Lees-Edwards images")
 
 
 @dataclass(frozen=True)
@@ -194,13 +196,14 @@ def run(case: RheometerCase, out_dir: Path, quiet: bool = False) -> dict:
         t_sim = 0.0
         done = 0
         values = " ".join(f"c_{comp[k]}[*]" for k in _PARTS)
-        for ph in phases:
-            # new rate: affine velocities and zero spins (see module docstring)
-            eng.commands(["reset_timestep 0",
-                          f"velocity all ramp vx {-0.5 * ph.rate * edge:.17g} "
-                          f"{0.5 * ph.rate * edge:.17g} y 0 {edge:.17g} sum no units box",
-                          "velocity all set NULL 0 0 sum no units box",
-                          "set group all omega 0 0 0"])
+        for n_phase, ph in enumerate(phases):
+            eng.command("reset_timestep 0")
+            if n_phase == 0 or case.shear.reset_velocities:
+                # new rate: affine velocities and zero spins (see module docstring)
+                eng.commands([f"velocity all ramp vx {-0.5 * ph.rate * edge:.17g} "
+                              f"{0.5 * ph.rate * edge:.17g} y 0 {edge:.17g} sum no units box",
+                              "velocity all set NULL 0 0 sum no units box",
+                              "set group all omega 0 0 0"])
             if ph.rate != 0.0:
                 eng.command(f"fix pastex_def all deform 1 xy erate {ph.rate:.17g} remap v flip yes")
             if case.output.dump_interval > 0:
