@@ -158,3 +158,26 @@ def test_reversal_protocol_small(tmp_path):
                 "reversal_hydrodynamic_ratio_at_1e-04", "reversal_hydrodynamic_ratio_at_1e-03"):
         assert math.isfinite(s[key]), key
     assert s["reversal_hydrodynamic_peak_ratio"] >= s["reversal_hydrodynamic_ratio_at_1e-03"]
+
+
+def test_reset_velocities_false_keeps_the_flow_at_cessation(tmp_path):
+    """``shear.reset_velocities = false``: at cessation the particles keep the
+    streaming profile and coast (a kinetic pressure ~ rho gdot^2 L^2 / 12 that
+    lubrication then damps); with the reset (the default) they start from rest."""
+    kinetic = {}
+    for reset in (True, False):
+        case = small_case(shear={"protocol": "reversal", "strain_forward": 0.3,
+                                 "rest_strain": 0.05, "strain_reverse": 0.01,
+                                 "reversal_resolution": 1e-3, "reset_velocities": reset})
+        out = tmp_path / f"reset_{reset}"
+        out.mkdir()
+        rheometer.run(case, out, quiet=True)
+        rows = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True,
+                             dtype=None, encoding=None)
+        rest = rows[rows["phase"].astype(str) == "rest"]
+        kinetic[reset] = rest["kinetic_pressure"]
+    # averaged over the first interval (strain 1e-3 at the old rate) the coasting
+    # particles carry far more kinetic stress than the reset ones
+    assert kinetic[False][0] > 10.0 * abs(kinetic[True][0])
+    # and lubrication damps the coasting over the rest period
+    assert kinetic[False][-1] < 0.1 * kinetic[False][0]
