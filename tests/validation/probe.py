@@ -4,7 +4,7 @@ d_ij, kn = 2e7, eta_f = 1, gdot = 0.1, seed 11: the validation set's
 settings at a larger St and fewer particles, ~100 s for 200 particles).
 
     python tests/validation/probe.py OUT [--count N] [--stokes St] [--strain S]
-        [--friction MU] [--model full|simple|jeffrey|lammps_poly]
+        [--friction MU] [--model full|simple|jeffrey|lammps_poly] [--h-min H] [--h-max H]
         [--velocity surface|centre] [--dump-interval S]
         [--reversal FORWARD REST REVERSE] [--no-reset]
 
@@ -30,7 +30,8 @@ def probe_case(args) -> dict:
         "scene": "rheometer", "seed": 11,
         "particles": {"count": args.count, "volume_fraction": args.phi},
         "contact": {"stiffness": 2e7, "friction": args.friction},
-        "lubrication": {"viscosity": 1.0, "model": args.model, "h_min": 2e-3, "h_max": 0.1,
+        "lubrication": {"viscosity": 1.0, "model": args.model, "h_min": args.h_min,
+                        "h_max": args.h_max,
                         "velocity": args.velocity},
         "shear": shear,
         "time": {"stokes_max": args.stokes},
@@ -47,6 +48,8 @@ def main():
     ap.add_argument("--strain", type=float, default=2.0)
     ap.add_argument("--friction", type=float, default=0.2)
     ap.add_argument("--model", default="full")
+    ap.add_argument("--h-min", type=float, default=2e-3)
+    ap.add_argument("--h-max", type=float, default=0.1)
     ap.add_argument("--velocity", default="surface")
     ap.add_argument("--dump-interval", type=float, default=0.0)
     ap.add_argument("--reversal", type=float, nargs=3, metavar=("FORWARD", "REST", "REVERSE"))
