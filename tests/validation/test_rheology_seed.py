@@ -66,6 +66,9 @@ STRAINS = (2.0, 2.0, 2.0, 3.0, 3.0)
 #: intermittently (bursts of eta_r ~ 1e5 within strain 4: a finite-size
 #: effect, docs/validation.md), so the two points nearest phi_c use 1000
 COUNTS = (300, 300, 300, 1000, 1000)
+#: random seeds of the initial configurations: each point is the mean over
+#: these realisations (the seed averages 20; two halve the variance of one)
+REALISATIONS = (11, 12)
 
 
 def test_viscosity_diverges_near_phi_c(tmp_path):
@@ -73,13 +76,20 @@ def test_viscosity_diverges_near_phi_c(tmp_path):
 
     h_min = 0.001 d_ij, h_max = 0.05 d_ij (seed ch. 3), St = 0.05, hard
     particles; 300 particles to strain 2 (6-7 min each on one core), 1000
-    particles to strain 3 at phi = 0.56 and 0.57 (~30-55 min each).
+    particles to strain 3 at phi = 0.56 and 0.57 (~25-30 min each); two
+    realisations per point.
     """
-    eta = []
+    eta, per_seed = [], []
     for phi, strain, count in zip(PHIS, STRAINS, COUNTS):
-        name = f"hard_eta_phi{phi:.2f}" + ("" if count == 300 else f"_n{count}")
-        s = run_case(tmp_path, name, shear_case(phi, 1.0, 1e-3, 0.05, strain, count))
-        eta.append(s["relative_viscosity"])
+        base = f"hard_eta_phi{phi:.2f}" + ("" if count == 300 else f"_n{count}")
+        values = []
+        per_seed.append(values)
+        for seed in REALISATIONS:
+            name = base + ("" if seed == 11 else f"_s{seed}")
+            s = run_case(tmp_path, name, shear_case(phi, 1.0, 1e-3, 0.05, strain, count,
+                                                   seed=seed))
+            values.append(s["relative_viscosity"])
+        eta.append(float(np.mean(values)))
     phi = np.array(PHIS)
     eta = np.array(eta)
     assert np.all(np.diff(eta) > 0), f"eta_r must rise with phi: {eta}"
@@ -92,7 +102,9 @@ def test_viscosity_diverges_near_phi_c(tmp_path):
     _, phi_c, alpha = popt
     # exponent with phi_c fixed at the seed's value
     slope = np.polyfit(np.log(0.585 - phi), np.log(eta), 1)[0]
-    record = {"phi": phi.tolist(), "relative_viscosity": eta.tolist(), "fit_phi_c": phi_c,
+    record = {"phi": phi.tolist(), "relative_viscosity": eta.tolist(),
+              "realisations": dict(zip(map(str, REALISATIONS), map(list, zip(*per_seed)))),
+              "fit_phi_c": phi_c,
               "fit_exponent": alpha, "exponent_at_phi_c_0.585": -slope}
     (out_dir(tmp_path, "hard_eta_phi_fit") / "fit.json").write_text(json.dumps(record, indent=2))
     assert 0.57 < phi_c < 0.61
