@@ -36,9 +36,12 @@ def viscosity_figure(root: Path, dest: Path) -> Path | None:
     """eta_r against phi_c - phi (log-log), hard and soft particles, with slope -2."""
     fig, ax = plt.subplots(figsize=(5.0, 4.0))
     drawn = False
-    for pattern, label, marker in (("hard_eta_phi0.5?", "kn = 2e7 (hard), 300 particles", "o"),
-                                   ("hard_eta_phi*_n*", "kn = 2e7 (hard), 1000 particles", "D"),
-                                   ("eta_phi0*", "kn = 1e4 (soft), 300 particles", "s")):
+    for pattern, label, marker in (("hard_eta_phi0.5?", "kn = 2e7 (hard), 300, seed 11", "o"),
+                                   ("hard_eta_phi0.5?_s*", "kn = 2e7 (hard), 300, seed 12", "^"),
+                                   ("hard_eta_phi*_n1000", "kn = 2e7 (hard), 1000, seed 11", "D"),
+                                   ("hard_eta_phi*_n1000_s*", "kn = 2e7 (hard), 1000, seed 12",
+                                    "v"),
+                                   ("eta_phi0*", "kn = 1e4 (soft), 300, seed 11", "s")):
         s = _summaries(root, pattern)
         if not s:
             continue
@@ -55,6 +58,15 @@ def viscosity_figure(root: Path, dest: Path) -> Path | None:
     ref = _summaries(root, "hard_eta_phi0.50")
     a = ref[0]["relative_viscosity"] * (PHI_C - 0.50) ** 2 if ref else 0.35
     ax.plot(x, a * x ** -2.0, "k--", lw=1, label="seed: (phi_c - phi)^-2")
+    fit_file = root / "hard_eta_phi_fit" / "fit.json"
+    if fit_file.exists():
+        fit = json.loads(fit_file.read_text())
+        if "fit_log_prefactor" in fit:
+            p = np.linspace(0.49, 0.575, 50)
+            law = np.exp(fit["fit_log_prefactor"]) * (fit["fit_phi_c"] - p) ** -fit["fit_exponent"]
+            ax.plot(PHI_C - p, law, "k:", lw=1,
+                    label=f"test's free fit: phi_c {fit['fit_phi_c']:.3f}, "
+                          f"exponent {fit['fit_exponent']:.2f}")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("phi_c - phi  (phi_c = 0.585)")

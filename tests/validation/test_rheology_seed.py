@@ -99,12 +99,12 @@ def test_viscosity_diverges_near_phi_c(tmp_path):
 
     popt, _ = curve_fit(model, phi, np.log(eta), p0=(0.0, 0.59, 2.0),
                         bounds=((-10, 0.575, 0.5), (10, 0.65, 4.0)))
-    _, phi_c, alpha = popt
+    log_a, phi_c, alpha = popt
     # exponent with phi_c fixed at the seed's value
     slope = np.polyfit(np.log(0.585 - phi), np.log(eta), 1)[0]
     record = {"phi": phi.tolist(), "relative_viscosity": eta.tolist(),
               "realisations": dict(zip(map(str, REALISATIONS), map(list, zip(*per_seed)))),
-              "fit_phi_c": phi_c,
+              "fit_log_prefactor": log_a, "fit_phi_c": phi_c,
               "fit_exponent": alpha, "exponent_at_phi_c_0.585": -slope}
     (out_dir(tmp_path, "hard_eta_phi_fit") / "fit.json").write_text(json.dumps(record, indent=2))
     assert 0.57 < phi_c < 0.61
