@@ -640,19 +640,9 @@ def _many_reference(d, kind, rate=0.7):
     """Brute-force all pairs with the minimum image of the sheared box."""
     lo, hi, xy = d["box_lo"], d["box_hi"], float(d["xy"][0])
     lx, ly, lz = hi - lo
-    a_vec, b_vec, c_vec = np.array([lx, 0, 0]), np.array([xy, ly, 0]), np.array([0, 0, lz])
     x, v, w, rad = d["x"], d["v"], d["omega"], d["radius"][:, 0]
     n = len(x)
-    i, j = np.triu_indices(n, 1)
-    dx = x[i] - x[j]
-    kz = np.round(dx[:, 2] / lz)
-    dx -= kz[:, None] * c_vec
-    ky = np.round(dx[:, 1] / ly)
-    dx -= ky[:, None] * b_vec
-    kx = np.round(dx[:, 0] / lx)
-    dx -= kx[:, None] * a_vec
-    # the image of j at x_j + ky b moves with v_j + ky * (rate * ly) x_hat
-    vj = v[j] + (ky * rate * ly)[:, None] * np.array([1.0, 0.0, 0.0])
+    i, j, dx, vj = ref.sheared_box_pairs(x, v, (lx, ly, lz), xy, rate)
     xi_pos = x[j] + dx
     f_i, t_i, t_j = ref.lubrication_forces(xi_pos, x[j], v[i], vj, w[i], w[j], rad[i], rad[j],
                                            1.3, H_MIN, H_MAX, kind)

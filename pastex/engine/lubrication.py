@@ -405,3 +405,49 @@ def pair_stress(r_ij, force_ij, volume: float):
     r_ij = _rows(r_ij)
     force_ij = _rows(force_ij)
     return -np.einsum("na,nb->ab", r_ij, force_ij) / volume
+
+
+def sheared_box_pairs(x, v, lengths, tilt: float = 0.0, rate: float = 0.0):
+    """Every pair of a periodic box sheared in xy, with the minimum image.
+
+    The box has edges (L_x, 0, 0), (tilt, L_y, 0), (0, 0, L_z), as LAMMPS's
+    triclinic cell with an xy tilt; with Lees-Edwards boundaries (``fix
+    deform ... remap v``) an image one cell up in y moves with
+    ``rate * L_y`` more in x. Brute force over all N (N - 1)/2 pairs: for
+    reference checks and the analysis of dumps, not for production.
+
+    Parameters
+    ----------
+    x, v : array_like, shape (N, 3)
+        Positions [length] and velocities [length / time].
+    lengths : sequence of 3 floats
+        L_x, L_y, L_z [length].
+    tilt : float
+        xy tilt of the cell [length].
+    rate : float
+        Shear rate gdot of the Lees-Edwards images [1 / time].
+
+    Returns
+    -------
+    i, j : ndarray of int
+        The pairs, i < j.
+    r_ij : ndarray, shape (P, 3)
+        x_i minus the nearest image of x_j [length].
+    v_j : ndarray, shape (P, 3)
+        Velocity of that image of j [length / time].
+    """
+    x = _rows(x)
+    v = _rows(v)
+    lx, ly, lz = map(float, lengths)
+    i, j = np.triu_indices(len(x), 1)
+    r_ij = x[i] - x[j]
+    shift_z = np.round(r_ij[:, 2] / lz)
+    r_ij[:, 2] -= shift_z * lz
+    shift_y = np.round(r_ij[:, 1] / ly)
+    r_ij[:, 1] -= shift_y * ly
+    r_ij[:, 0] -= shift_y * tilt
+    r_ij[:, 0] -= np.round(r_ij[:, 0] / lx) * lx
+    # the image of j at x_j + shift_y (tilt, L_y, 0) moves with shift_y gdot L_y in x
+    v_j = v[j].copy()
+    v_j[:, 0] += shift_y * rate * ly
+    return i, j, r_ij, v_j

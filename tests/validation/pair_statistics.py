@@ -9,8 +9,8 @@ squeeze (normal) and shear (tangential) parts and into closing and opening
 pairs, and its yx component (r_y F_x) beside the xy one (r_x F_y); the mechanical coordination number Zc (pairs with h < 0) and Zhmin
 (h < h_min d_ij); the mean |relative normal velocity| and the mean relative
 tangential velocity (centre and surface) of the lubricated pairs (seed 4.3.1).
-Periodic images are taken through the triclinic cell, and an image across the
-sheared boundary moves with gdot L_y (Lees-Edwards, ``remap v``).
+Periodic images from pastex.engine.lubrication.sheared_box_pairs (an image
+across the sheared boundary moves with gdot L_y: Lees-Edwards, ``remap v``).
 """
 
 import argparse
@@ -37,15 +37,8 @@ def frame_statistics(bounds, d, rate, eta, h_min, h_max, model):
     tilt = bounds[0][2] if len(bounds[0]) > 2 else 0.0
     lx = (bounds[0][1] - max(0.0, tilt)) - (bounds[0][0] - min(0.0, tilt))
     ly, lz = bounds[1][1] - bounds[1][0], bounds[2][1] - bounds[2][0]
-    cell = np.array([[lx, tilt, 0.0], [0.0, ly, 0.0], [0.0, 0.0, lz]])
     a, x, v, w = d[:, 2], d[:, 3:6], d[:, 6:9], d[:, 9:12]
-    i, j = np.triu_indices(len(a), 1)
-    frac = (x[i] - x[j]) @ np.linalg.inv(cell).T
-    shift = np.round(frac)
-    r_ij = (frac - shift) @ cell.T
-    # the image of j moved by -shift cells; across y it moves with gdot L_y
-    v_j = v[j].copy()
-    v_j[:, 0] += shift[:, 1] * rate * ly
+    i, j, r_ij, v_j = ref.sheared_box_pairs(x, v, (lx, ly, lz), tilt, rate)
     r = np.linalg.norm(r_ij, axis=1)
     d_ij = 2 * a[i] * a[j] / (a[i] + a[j])
     h = r - a[i] - a[j]

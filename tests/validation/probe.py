@@ -16,27 +16,25 @@ import json
 import time
 from pathlib import Path
 
+from test_rheology_seed import shear_case
+
 from pastex.scenes import load_case, rheometer
 
 
 def probe_case(args) -> dict:
-    shear = {"rate": 0.1, "strain": args.strain, "average_from": 0.5, "samples_per_strain": 50}
+    """The validation set's case (test_rheology_seed.shear_case) with the probe's options."""
+    shear = {}
     if args.reversal:
         fw, rest, rv = args.reversal
-        shear.update(protocol="reversal", strain=fw, strain_forward=fw, rest_strain=rest,
+        shear = dict(protocol="reversal", strain_forward=fw, rest_strain=rest,
                      strain_reverse=rv, reversal_resolution=1e-5,
                      reset_velocities=not args.no_reset)
-    return {
-        "scene": "rheometer", "seed": 11,
-        "particles": {"count": args.count, "volume_fraction": args.phi},
-        "contact": {"stiffness": 2e7, "friction": args.friction},
-        "lubrication": {"viscosity": 1.0, "model": args.model, "h_min": args.h_min,
-                        "h_max": args.h_max,
-                        "velocity": args.velocity},
-        "shear": shear,
-        "time": {"stokes_max": args.stokes},
-        "output": {"dump_interval": args.dump_interval},
-    }
+    strain = args.reversal[0] if args.reversal else args.strain
+    data = shear_case(args.phi, args.friction, args.h_min, args.stokes, strain, args.count,
+                      h_max=args.h_max, **shear)
+    data["lubrication"].update(model=args.model, velocity=args.velocity)
+    data["output"] = {"dump_interval": args.dump_interval}
+    return data
 
 
 def main():
