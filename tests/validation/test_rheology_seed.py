@@ -82,13 +82,11 @@ def test_viscosity_diverges_near_phi_c(tmp_path):
     eta, per_seed = [], []
     for phi, strain, count in zip(PHIS, STRAINS, COUNTS):
         base = f"hard_eta_phi{phi:.2f}" + ("" if count == 300 else f"_n{count}")
-        values = []
+        values = [run_case(tmp_path, base + ("" if seed == 11 else f"_s{seed}"),
+                           shear_case(phi, 1.0, 1e-3, 0.05, strain, count, seed=seed)
+                           )["relative_viscosity"]
+                  for seed in REALISATIONS]
         per_seed.append(values)
-        for seed in REALISATIONS:
-            name = base + ("" if seed == 11 else f"_s{seed}")
-            s = run_case(tmp_path, name, shear_case(phi, 1.0, 1e-3, 0.05, strain, count,
-                                                   seed=seed))
-            values.append(s["relative_viscosity"])
         eta.append(float(np.mean(values)))
     phi = np.array(PHIS)
     eta = np.array(eta)
