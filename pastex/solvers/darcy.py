@@ -54,7 +54,8 @@ from pastex.solvers.fipy_mesh import to_fipy_mesh
 from pastex.solvers.permeability import ConstantPermeability, KozenyCarman
 
 __all__ = ["DarcySolver", "FixedPressure", "NoFlux", "PrescribedFlux",
-           "PermeabilityClampWarning", "KozenyCarman", "ConstantPermeability"]
+           "PermeabilityClampWarning", "MeshConsistencyWarning", "KozenyCarman",
+           "ConstantPermeability"]
 
 #: Name under which the edge of the active region (the ram face) is reported.
 RAM = "ram"
@@ -70,6 +71,21 @@ _LU_MAX_CELLS = 400000
 
 class PermeabilityClampWarning(UserWarning):
     """k(phi) fell outside ``k_range`` in some cells and was clamped."""
+
+
+class MeshConsistencyWarning(UserWarning):
+    """The mesh is not K-orthogonal: two-point fluxes carry an O(1) error.
+
+    A two-point flux is consistent only where the line joining two cell
+    centres is normal to their shared face (rectangles, graded or not).
+    Triangles with centroids and skewed quads break this; the error does not
+    shrink with refinement (measured in tests/test_darcy_solver.py).
+    """
+
+
+#: largest tolerated angle [rad] between a face normal and the line joining
+#: the centres of its two cells
+_MAX_NON_ORTHOGONALITY = 1e-3
 
 
 class FixedPressure:
@@ -246,6 +262,19 @@ class DarcySolver:
         if np.any(self._d1 <= 0) or np.any(self._d2[fi] <= 0):
             raise InputError("mesh has a cell centre on one of its faces; "
                              "cells are degenerate")
+        link = self.cell_centers[c2[fi]] - self.cell_centers[c1[fi]]
+        cos = np.abs(np.einsum("ij,ij->i", link, nrm[fi])) / np.linalg.norm(link, axis=1)
+        #: largest angle [rad] between a face normal and its centre link
+        self.non_orthogonality = (float(np.arccos(np.clip(cos.min(), -1.0, 1.0)))
+                                  if len(fi) else 0.0)
+        if self.non_orthogonality > _MAX_NON_ORTHOGONALITY:
+            warnings.warn(
+                f"mesh is not orthogonal (largest angle between a face normal and "
+                f"the line joining its cell centres: "
+                f"{np.degrees(self.non_orthogonality):.2g} degrees): two-point "
+                f"fluxes are inconsistent there and the error does not shrink "
+                f"with refinement; use rectangles (graded if needed)",
+                MeshConsistencyWarning, stacklevel=2)
 
         self.boundary_faces = dict(self._fipy.boundaries)
         self._setup_boundaries({"outlet": FixedPressure(0.0)}
@@ -391,6 +420,7 @@ class DarcySolver:
         # preconditioner; outputs of the last solve refer to the old domain.
         self._precond = None
         self._solution = None
+        self._pieces = None
         self.pressure = np.where(mask, self.pressure, 0.0)
 
     def set_ram_position(self, x_ram, ram=None):
@@ -467,7 +497,46 @@ class DarcySolver:
         return np.where(self.active, k, 1.0)
 
     # ---------------------------------------------------------------- solve
-    def solve(self, volume_fraction, source=0.0, dt=None, source_slope=None):
+    def _components(self):
+        """Connected pieces of the active region: (count, label per cell)."""
+        if self._pieces is None:
+            from scipy.sparse.csgraph import connected_components
+
+            fi = self._both_faces
+            graph = sp.coo_matrix((np.ones(len(fi)), (self._c1[fi], self._c2[fi])),
+                                  shape=(self.n_cells, self.n_cells))
+            self._pieces = connected_components(graph, directed=False)
+        return self._pieces
+
+    def _check_anchored(self, transient, source_slope):
+        """Every connected active piece needs a fixed pressure (or storage).
+
+        Without one the pressure of that piece is defined only up to a
+        constant and the solve returns garbage (~1e17) instead of failing.
+        """
+        if transient:
+            return
+        count, label = self._components()
+        anchored = np.zeros(count, bool)
+        anchored[label[self._c1[self._fixed_faces]]] = True
+        if self._ram_kind == _FIXED and len(self._ram_faces):
+            anchored[label[self._ram_cell]] = True
+        anchored[label[self.active & (source_slope < 0)]] = True
+        piece = np.unique(label[self.active])
+        loose = piece[~anchored[piece]]
+        if len(loose):
+            cells = np.flatnonzero((label == loose[0]) & self.active)
+            x, y = self.cell_centers[cells].mean(axis=0)
+            named = [n for n, c in self.boundaries.items() if isinstance(c, FixedPressure)]
+            raise InputError(
+                f"active region {int(loose[0])} ({len(cells)} cells around x = {x:.4g}, "
+                f"y = {y:.4g}; {len(loose)} such region(s) in all) touches no fixed-pressure "
+                f"boundary ({', '.join(named) or 'none given'}) and has no storage: its "
+                "pressure is defined only up to a constant. Connect it to the die exit, "
+                "drain it, or deactivate it")
+
+    def solve(self, volume_fraction, source=0.0, dt=None, source_slope=None,
+              permeability=None):
         """Solve for the pore pressure.
 
         S = 0: the steady elliptic problem. S > 0: one implicit Euler step
@@ -484,6 +553,10 @@ class DarcySolver:
             Time step [time]; required when S > 0 anywhere.
         source_slope : float or array, optional
             s_p = d s / d p [1/(pressure time)], <= 0, treated implicitly.
+        permeability : array, shape (n_cells,), optional
+            Per-cell k [length^2] used instead of the model's k(phi) (a
+            coupler's effective permeability); positive and finite on active
+            cells.
 
         Returns
         -------
@@ -499,6 +572,13 @@ class DarcySolver:
             The linear solve did not converge or gave non-finite values.
         """
         k = self.cell_permeability(volume_fraction)
+        if permeability is not None:
+            k_given = self._cell_field(permeability, "permeability")
+            bad = self.active & ~(np.isfinite(k_given) & (k_given > 0))
+            if bad.any():
+                raise InputError(f"permeability must be positive and finite on active "
+                                 f"cells; {int(bad.sum())} cell(s) are not")
+            k = np.where(self.active, k_given, 1.0)
         s = self._cell_field(source, "source")
         self._check_finite(s, "source")
         sp_ = (np.zeros(self.n_cells) if source_slope is None
@@ -529,6 +609,7 @@ class DarcySolver:
                 + "), no storage and no source_slope: the pressure is "
                 "defined only up to a constant; fix the pressure on the die "
                 "exit")
+        self._check_anchored(transient, sp_)
         # Overflow (absurd k/mu) shows up as non-finite entries, caught below.
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
             matrix, rhs, parts = self._assemble(k, s, sp_, s_dt)
@@ -551,6 +632,7 @@ class DarcySolver:
                             "check k_range, viscosity and dt")
         self._p_old = self.pressure
         self.pressure = np.where(act, p, 0.0)
+        self._matrix = matrix
         self._solution = dict(k=k, phi=self._cell_field(volume_fraction,
                                                         "volume_fraction"),
                               source=s, source_slope=sp_, s_dt=s_dt,
