@@ -76,7 +76,7 @@ def _tensor_structure(mesh):
                          "particle-mesh mapping cannot use it")
     table = np.full((len(x_nodes) - 1, len(y_nodes) - 1), -1, np.int64)
     table[ix, iy] = np.arange(len(block.data))
-    return x_nodes, y_nodes, table, lo, hi
+    return x_nodes, y_nodes, table, lo, hi, ix, iy
 
 
 def _extend(nodes, half_width, periodic):
@@ -150,7 +150,9 @@ class KernelMap:
     def __init__(self, mesh, kernel_width, depth=1.0, open_region=None, periodic_x=False):
         if not (np.isfinite(kernel_width) and kernel_width > 0):
             raise InputError(f"kernel_width must be a positive length, got {kernel_width!r}")
-        self.x_nodes, self.y_nodes, table, lo, hi = _tensor_structure(mesh)
+        self.x_nodes, self.y_nodes, table, lo, hi, ix, iy = _tensor_structure(mesh)
+        #: (ix, iy) -> cell index (-1: no cell), and each cell's (ix, iy)
+        self.table, self.cell_ix, self.cell_iy = table, ix, iy
         self.half_width = 0.5 * float(kernel_width)
         self.kernel_width = float(kernel_width)
         self.depth = float(depth)

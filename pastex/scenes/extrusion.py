@@ -42,6 +42,7 @@ from typing import ClassVar
 import numpy as np
 
 from pastex.case import param
+from pastex.coupling.section import CouplingSection
 from pastex.errors import InputError, RunFailed
 from pastex.geometries.die import PRESETS, SquareEntryDie
 from pastex.scenes.common import ContactSection, LubricationSection, TimeSection, block_mean
@@ -159,10 +160,17 @@ class ExtrusionCase:
     run: RunSection = field(default_factory=RunSection)
     time: ExtrusionTimeSection = field(default_factory=ExtrusionTimeSection)
     output: ExtrusionOutput = field(default_factory=ExtrusionOutput)
+    coupling: CouplingSection = field(default_factory=CouplingSection)
 
     def validate(self):
         g = self.die.geometry()
         g.validate("die", largest=self.paste.diameters[1])
+        if self.coupling.enabled:
+            self.coupling.resolved_kernel_width(self.die.cell_size, self.paste.diameters[1])
+            h = self.coupling.resolved_cell_size(self.die.cell_size)
+            if h > 0.5 * g.die_width:
+                raise InputError(f"coupling.cell_size = {h:g} d leaves fewer than two pressure "
+                                 f"cells across the die (die_width = {g.die_width:g} d)")
         if self.drive.kind == "force":
             ins = self.insertion_length
             if ins >= g.barrel_length - 0.75 * g.barrel_width:
@@ -348,7 +356,8 @@ def random_fill(lo, hi, diameters, small_share, rng, target_fraction, depth,
 class _Binner:
     """Accumulates per-cell sums of particle data between resets."""
 
-    FIELDS = ("volume", "vx", "vy", "vz", "sxx", "syy", "szz", "sxy", "hxx", "hyy", "hzz", "count")
+    FIELDS = ("volume", "vx", "vy", "vz", "sxx", "syy", "szz", "sxy", "hxx", "hyy", "hzz", "count",
+              "pore")
 
     def __init__(self, n_cells):
         self.n = n_cells
@@ -358,14 +367,17 @@ class _Binner:
         self.sums = np.zeros((len(self.FIELDS), self.n))
         self.snapshots = 0
 
-    def add(self, cell, vol, v, stress, hydro):
-        ok = cell >= 0
-        c = cell[ok]
-        cols = [vol, vol * v[:, 0], vol * v[:, 1], vol * v[:, 2], stress[:, 0], stress[:, 1],
-                stress[:, 2], stress[:, 3], hydro[:, 0], hydro[:, 1], hydro[:, 2],
-                np.ones_like(vol)]
-        for k, col in enumerate(cols):
-            self.sums[k] += np.bincount(c, weights=col[ok], minlength=self.n)
+    def add(self, weights, vol, v, stress, hydro, pore=None):
+        """Add one snapshot: particle data spread with the kernel ``weights``.
+
+        ``pore`` is the pore pressure per cell [force/d^2] (None: uncoupled).
+        """
+        cols = np.column_stack([vol, vol * v[:, 0], vol * v[:, 1], vol * v[:, 2], stress[:, 0],
+                                stress[:, 1], stress[:, 2], stress[:, 3], hydro[:, 0],
+                                hydro[:, 1], hydro[:, 2], np.ones_like(vol)])
+        self.sums[:12] += weights.spread(cols).T
+        if pore is not None:
+            self.sums[12] += pore
         self.snapshots += 1
 
     def fields(self, cell_volume) -> dict:
@@ -379,17 +391,21 @@ class _Binner:
             sig = s[4:8] / cell_volume
             hyd = s[8:11] / cell_volume
         nan = np.where(occupied, 1.0, np.nan)
-        p_total = -(sig[0] + sig[1] + sig[2]) / 3.0 * nan
+        p_particle = -(sig[0] + sig[1] + sig[2]) / 3.0 * nan
         p_hydro = -(hyd[0] + hyd[1] + hyd[2]) / 3.0 * nan
+        pore = s[12] * nan
+        # total stress = particle stress - p I (DESIGN section 4)
         return {
             "volume_fraction": vol / cell_volume,
             "velocity": vel,
             "speed": np.linalg.norm(vel, axis=1),
-            "pressure": p_total,
-            "axial_stress": -sig[0] * nan,
+            "pressure": p_particle + pore,
+            "axial_stress": -sig[0] * nan + pore,
             "shear_stress": sig[3] * nan,
+            "particle_pressure": p_particle,
+            "pore_pressure": pore,
             "hydrodynamic_pressure": p_hydro,
-            "contact_pressure": p_total - p_hydro,
+            "contact_pressure": p_particle - p_hydro,
         }
 
 
@@ -404,15 +420,25 @@ class ExtrusionRun:
     """One extrusion simulation (build with the case, then :meth:`execute`)."""
 
     def __init__(self, case: ExtrusionCase, out_dir: Path, quiet: bool = False):
-        from pastex.geometries.locate import TensorCellLocator
+        from pastex.coupling.mapping import KernelMap
 
         self.case = case
         self.out = Path(out_dir)
         self.quiet = quiet
         self.geom = case.die.geometry()
         self.mesh = self.geom.fluid_mesh(case.die.cell_size)
-        self.locator = TensorCellLocator(self.mesh)
-        self.cell_volume = self.locator.areas * self.geom.depth
+        g, largest = self.geom, case.paste.diameters[1]
+        # the measurement fields use the coupler's kind of mapping: smooth
+        # kernel weights, never phi > 1
+        self.locator = KernelMap(self.mesh, max(2.0 * case.die.cell_size, largest),
+                                 depth=g.depth, open_region=lambda x, y: x > g.x_exit)
+        half = 0.5 * self.locator.kernel_width
+        if case.coupling.enabled:
+            half = max(half, 0.5 * case.coupling.resolved_kernel_width(case.die.cell_size,
+                                                                       largest))
+        #: particles are removed once their kernel has left the die exit
+        self.x_remove = g.x_exit + max(0.5, half)
+        self.cell_volume = self.locator.cell_volumes
         self.plan = time_step_plan(case)
         self.duration = run_duration(case)
         self.rng = np.random.default_rng(case.seed)
@@ -447,9 +473,17 @@ class ExtrusionRun:
         n = len(pos)
         if n == 0:
             return
+        bulk = self.eng.lmp.extract_global("ntimestep") == 0 and not self._ran
+        if not bulk:
+            # create_atoms numbers new atoms from the largest ID present (removed
+            # extrudate leaves gaps: IDs are kept so that the coupler can follow
+            # each particle over a coupling interval)
+            nlocal = self.eng.lmp.extract_setting("nlocal")
+            present = self.eng.lmp.numpy.extract_atom("id")[:nlocal]
+            self.next_id = int(present.max()) + 1 if nlocal else 1
         first, last = self.next_id, self.next_id + n - 1
         self.next_id += n
-        if self.eng.lmp.extract_global("ntimestep") == 0 and not self._ran:
+        if bulk:
             self.eng.lmp.create_atoms(n, list(range(first, last + 1)), list(map(int, types)),
                                       np.ravel(pos).tolist())
         else:
@@ -547,6 +581,7 @@ class ExtrusionRun:
             from pastex.engine.plugin import HYDRO_STRESS_COMPUTE
 
             eng.command(f"compute pastex_sh pastex_paste {HYDRO_STRESS_COMPUTE}")
+        self.coupler = self._coupler()
         if case.drive.kind == "force":
             eng.commands([
                 f"region pastex_ins block {xlo:.17g} {self.x_back + self.case.insertion_length:.17g} "
@@ -558,6 +593,39 @@ class ExtrusionRun:
                 f"fix pastex_move pastex_ram move linear {case.drive.ram_velocity:.17g} 0 0",
                 "compute pastex_ramf pastex_ram reduce sum fx",
             ])
+
+    def _coupler(self):
+        """The pore-pressure coupler (or the uncoupled baseline's stand-in)."""
+        from pastex.coupling.coupler import MovingBoundary, NullCoupler, PoreCoupler, sauter_diameter
+        from pastex.engine.packing import bidisperse_counts
+        from pastex.solvers.darcy import FixedPressure
+
+        case, g = self.case, self.geom
+        cpl = case.coupling
+        if not cpl.enabled:
+            return NullCoupler(self.eng)
+        h = cpl.resolved_cell_size(case.die.cell_size)
+        width = cpl.resolved_kernel_width(case.die.cell_size, self.diam[1])
+        counts = bidisperse_counts(10000, self.diam, case.paste.small_share, case.paste.basis)
+        if case.drive.kind == "ram":
+            v = case.drive.ram_velocity
+            x0 = self.x_back
+            position = lambda: x0 + v * self._time()  # noqa: E731 - the ram face
+        else:
+            x0 = self.x_back
+            position = lambda: x0  # noqa: E731 - the fixed back wall
+        moving = MovingBoundary(0, +1, position, drained=cpl.ram_drained and case.drive.kind == "ram",
+                                area=g.barrel_width * g.depth)
+        return PoreCoupler(
+            self.eng, g.fluid_mesh(h), cpl, viscosity=case.lubrication.viscosity,
+            density=self.plan.density, dt=self.plan.dt, depth=g.depth, kernel_width=width,
+            sauter=sauter_diameter(self.diam, counts), boundaries={"outlet": FixedPressure(0.0)},
+            open_boundaries=("outlet",), open_region=lambda x, y: x > g.x_exit, moving=moving,
+            inserted_fraction=case.paste.fill_fraction if case.drive.kind == "force" else None)
+
+    def _time(self) -> float:
+        """Production time so far [time]."""
+        return (self.eng.lmp.extract_global("ntimestep")) * self.plan.dt
 
     def _compact(self, distance: float) -> None:
         """Push the ram plate ``distance`` forward with damped frictionless contacts.
@@ -618,16 +686,15 @@ class ExtrusionRun:
 
     def _remove_extrudate(self) -> int:
         a, _ = self._paste_arrays()
-        gone = a["x"][:, 0] > self.geom.x_exit + 0.5
+        gone = a["x"][:, 0] > self.x_remove
         if not gone.any():
             return 0
         self.extruded_volume += float((4.0 / 3.0 * np.pi * a["radius"][gone] ** 3).sum())
         ids = a["id"][gone]
         self.eng.command("group pastex_gone id " + " ".join(map(str, ids.tolist())))
-        self.eng.command("delete_atoms group pastex_gone compress yes")
+        # IDs are not compressed: the coupler follows particles by ID
+        self.eng.command("delete_atoms group pastex_gone compress no")
         self.eng.command("group pastex_gone delete")
-        # compress renumbers the IDs 1..N
-        self.next_id = self.eng.natoms + 1
         return int(gone.sum())
 
     def _refill(self) -> int:
@@ -650,8 +717,9 @@ class ExtrusionRun:
         if len(cand) == 0:
             return 0
         vbox = a["v"][in_box].mean(axis=0) if in_box.any() else np.zeros(3)
-        first = self.next_id
         self._create(cand, np.where(dcand == self.diam[0], 1, 2), dcand)
+        first = self.next_id - len(cand)
+        self.coupler.inserted(np.arange(first, self.next_id))
         self.eng.command(f"group pastex_new id {first}:{self.next_id - 1}")
         self.eng.command(f"velocity pastex_new set {vbox[0]:.17g} {vbox[1]:.17g} 0 sum no units box")
         self.eng.command("group pastex_paste type 1 2")
@@ -663,10 +731,12 @@ class ExtrusionRun:
         a, mask = self._paste_arrays()
         stress = self._stress_atom(mask)
         hydro = self._hydro_stress_atom(mask)
-        cell = self.locator.locate(a["x"])
+        weights = self.locator.weights(a["x"])
         vol = 4.0 / 3.0 * np.pi * a["radius"] ** 3
+        pore = (self.coupler.pore_pressure_at(self.locator.centers)
+                if self.coupler.enabled else None)
         for b in binners:
-            b.add(cell, vol, a["v"], stress, hydro)
+            b.add(weights, vol, a["v"], stress, hydro, pore)
         return a
 
     def _hydro_stress_atom(self, mask):
@@ -688,12 +758,14 @@ class ExtrusionRun:
         """Pressure drops (barrel, entry, die, total) from cell fields."""
         w0 = self.geom.barrel_width
         out = {}
-        for name, key in (("pressure", "pressure"), ("axial", "axial_stress")):
+        for name, key in (("pressure", "pressure"), ("axial", "axial_stress"),
+                          ("particle", "particle_pressure"), ("pore", "pore_pressure")):
             f = fields[key]
             p_start = self._band_mean(f, self.xband(x_start, x_start + 0.25 * w0))
             p_end = self._band_mean(f, self.reg_barrel_end)
             p_die = self._band_mean(f, self.reg_die_start)
-            pre = "pressure_drop" if name == "pressure" else "axial_stress_drop"
+            pre = {"pressure": "pressure_drop", "axial": "axial_stress_drop",
+                   "particle": "particle_pressure_drop", "pore": "pore_pressure_drop"}[name]
             out[f"{pre}_barrel"] = p_start - p_end
             out[f"{pre}_entry"] = p_end - p_die
             out[f"{pre}_die"] = p_die
@@ -755,12 +827,13 @@ class ExtrusionRun:
         prog = Progress(n_int, "extrusion", quiet=self.quiet)
         rows, frames = [], 0
         steps = 0
+        n_coupled = 0
         ram_area = g.barrel_width * g.depth
         for k in range(n_int):
             interval.reset()
             vol_before = self.extruded_volume
             for _ in range(case.run.samples_per_interval):
-                self.eng.run(sub)
+                self.coupler.advance(sub)
                 self._ran = True
                 steps += sub
                 binners = (interval, mean) if k >= avg_start else (interval,)
@@ -771,6 +844,8 @@ class ExtrusionRun:
             t = steps * dt
             removed = self._remove_extrudate()
             inserted = self._refill() if case.drive.kind == "force" else 0
+            if removed or inserted:
+                self.coupler.refresh()
             f = interval.fields(self.cell_volume)
             x_start = self._x_start(t)
             row = {"time": t, "particles": int(len(a["x"]) - removed + inserted),
@@ -780,9 +855,15 @@ class ExtrusionRun:
                 n_box = int((a["x"][:, 0] < self.x_back + case.insertion_length).sum())
                 row["drive_force"] = case.drive.force * n_box
             else:
-                ram_force = -float(self.eng.lmp.extract_compute("pastex_ramf", 0, 0))
+                contact = -float(self.eng.lmp.extract_compute("pastex_ramf", 0, 0))
+                pore = self.coupler.ram_pore_force() if self.coupler.enabled else 0.0
+                ram_force = contact + pore      # total = contact + integral of p on the face
                 row.update(ram_displacement=case.drive.ram_velocity * t, ram_force=ram_force,
+                           ram_force_particle=contact, ram_force_pore=pore,
                            ram_pressure=ram_force / ram_area)
+            if self.coupler.enabled:
+                row.update(coupling_totals(self.coupler.rows[n_coupled:]))
+                n_coupled = len(self.coupler.rows)
             row.update(self.velocities(f, x_start))
             row.update(self.pressure_drops(f, x_start))
             rows.append(row)
@@ -798,6 +879,9 @@ class ExtrusionRun:
         summary = self._summary(fields, rows, avg_start, steps)
         summary["wall_time_s"] = time.perf_counter() - t0
         write_csv(self.out / "timeseries.csv", rows)
+        if self.coupler.enabled:
+            write_csv(self.out / "coupling.csv", self.coupler.rows)
+            self.coupler.solver.write(self.out / "fields" / "pore_pressure.vtu")
         write_json(self.out / "summary.json", summary)
         self.eng.close()
         return summary
@@ -876,9 +960,12 @@ class ExtrusionRun:
         out["warnings"] = warnings
         p_die = out["pressure_drop_die"]
         out["viscous_number"] = eta * abs(gdot) / p_die if p_die and p_die > 0 else math.nan
+        out.update(self.coupler.summary())
         if case.drive.kind == "ram":
             out["ram_pressure"] = float(np.mean([r["ram_pressure"] for r in win]))
             out["ram_force"] = float(np.mean([r["ram_force"] for r in win]))
+            out["ram_force_particle"] = float(np.mean([r["ram_force_particle"] for r in win]))
+            out["ram_force_pore"] = float(np.mean([r["ram_force_pore"] for r in win]))
             out["ram_velocity"] = case.drive.ram_velocity
         else:
             out["drive_force"] = float(np.mean([r["drive_force"] for r in win]))
@@ -892,6 +979,33 @@ class ExtrusionRun:
                     "lubrication_velocity": case.lubrication.velocity,
                     "h_min": case.lubrication.h_min})
         return out
+
+
+def coupling_totals(rows: list[dict]) -> dict:
+    """Coupling diagnostics of the coupling steps within one time-series interval.
+
+    Volumes through boundaries and balance errors are summed over the steps,
+    maxima taken, states (solid volume, drag, cumulative error) from the last.
+    """
+    if not rows:
+        return {}
+    out = {}
+    for key in rows[-1]:
+        if key in ("time", "step"):
+            continue
+        vals = [r[key] for r in rows]
+        if key.startswith(("fluid_out", "fluid_injected", "cavitated", "balance_error",
+                           "solver_")) and key != "balance_error_relative":
+            out[f"pore_{key}"] = float(np.sum(vals))
+        elif key.startswith("max_") or key == "balance_error_relative":
+            out[f"pore_{key}"] = float(np.max(np.abs(vals)))
+        elif key == "pore_pressure_min":
+            out[key] = float(np.min(vals))
+        elif key == "pore_pressure_max":
+            out[key] = float(np.max(vals))
+        else:
+            out[f"pore_{key}" if not key.startswith("pore") else key] = float(vals[-1])
+    return out
 
 
 def _half_drift(x: np.ndarray, blocks: int):

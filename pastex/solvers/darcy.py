@@ -843,6 +843,19 @@ class DarcySolver:
             pf[rf] = p[rc] + self._ram_g * mu * self._ram_d / k[rc]
         return pf
 
+    def set_pressure(self, pressure):
+        """Replace the cell pressure [pressure] (e.g. a coupler's corrected one).
+
+        Later outputs (:meth:`gradient`, :meth:`face_pressure`) use it with
+        the permeability of the last solve; :meth:`face_flux` and
+        :meth:`volume_balance` then describe this pressure, not the solve's.
+        """
+        p = self._cell_field(pressure, "pressure")
+        self._check_finite(p, "pressure")
+        self._need_solution()
+        self.pressure = np.where(self.active, p, 0.0)
+        self._grad = None
+
     def gradient(self):
         """Pressure gradient [pressure/length] at cell centres, (n_cells, 2).
 

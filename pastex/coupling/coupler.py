@@ -1,0 +1,543 @@
+"""Two-way coupling of the LAMMPS particles with the Darcy pore pressure.
+
+The scene hands a :class:`PoreCoupler` its engine and its fluid mesh and
+advances time through :meth:`PoreCoupler.advance`; the coupler owns the
+particle-mesh mapping, the pressure solve (:class:`~pastex.solvers.darcy.DarcySolver`)
+and the force exchange (a LAMMPS ``fix external pf/array``, added to the
+particles every DEM step). With the coupling off the scene uses
+:class:`NullCoupler`, whose ``advance`` only runs LAMMPS: the uncoupled
+baseline.
+
+One coupling step, every ``interval`` = N DEM steps (interval T = N dt), in order:
+
+1. **read** particle ids, positions and radii (copies from LAMMPS);
+2. **domain**: the ram (or piston) position -> active cells and the volume
+   ``V_a`` each active cell has in front of it;
+3. **map**: kernel weights ``W1`` of the current positions and ``W0`` of the
+   positions one interval ago (same particles, same active cells):
+   solid volume ``V_s = W V_i``, volume fraction ``phi = V_s1 / V_a``, mean
+   solid velocity ``u_s = W1 (V_i dx_i / T) / V_s1`` from the displacements;
+4. **source** per cell, the discrete fluid balance of the interval::
+
+       s V T = (V_s1 - V_s0) - (V_a1 - V_a0) + (fluid brought in by inserted
+               paste) - T * sum_faces (1 - phi) u_s . n A
+
+   (the last term the fluid carried with the solid); the Darcy outflow
+   equals it, so in - out - change of pore volume closes as an identity;
+5. **solve** ``S dp/dt - div(k/mu grad p) = s`` for p* (k from phi); the
+   ``implicit`` scheme then corrects the applied pressure,
+   ``p = p_old + dp`` with ``div((k/mu + M) grad dp) = residual of p_old``,
+   M the skeleton's mobility over an interval (docs/coupling.md); ``lagged``
+   applies p* as it is; suction is capped at the cavitation pressure;
+6. **force** ``F_i = -V_i sum_c w_ic grad p_c / phi_c`` (the same weights:
+   the total drag equals the pressure force on the boundary) into the
+   ``fix external`` array, held for the next N steps;
+7. **diagnostics**: one row (flows through each boundary, solid and pore
+   volume, total drag, max |div u_s|, solver iterations and time, balance
+   error) in :attr:`PoreCoupler.rows`.
+
+Between coupling steps the scene may insert or remove particles; it then
+calls :meth:`PoreCoupler.refresh` so that every particle carries its force.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from pastex.coupling.mapping import KernelMap
+from pastex.errors import InputError, RunFailed
+from pastex.solvers.darcy import DarcySolver, FixedPressure, NoFlux
+from pastex.solvers.permeability import ConstantPermeability, KozenyCarman
+
+__all__ = ["PoreCoupler", "NullCoupler", "MovingBoundary", "sauter_diameter"]
+
+FIX_ID = "pastex_pore"
+#: volume fractions are clamped into this range before k(phi) (empty cells)
+_PHI_RANGE = (1.0e-3, 0.95)
+
+
+def sauter_diameter(diameters, counts) -> float:
+    """Sauter mean diameter d_s = sum n d^3 / sum n d^2 [length]."""
+    d = np.asarray(diameters, float)
+    n = np.asarray(counts, float)
+    return float((n * d ** 3).sum() / (n * d ** 2).sum())
+
+
+class ScaledPermeability:
+    """A permeability model times a constant (``permeability_scale``)."""
+
+    def __init__(self, model, scale):
+        self.model, self.scale = model, float(scale)
+
+    @property
+    def default_range(self):
+        lo, hi = self.model.default_range
+        return (lo * self.scale, hi * self.scale)
+
+    def __call__(self, volume_fraction):
+        return self.scale * self.model(volume_fraction)
+
+    def __repr__(self):
+        return f"{self.scale:g} x {self.model!r}"
+
+
+def permeability_model(settings, sauter: float):
+    """k(phi) [d^2] of a :class:`~pastex.coupling.section.CouplingSection`."""
+    if settings.permeability == "constant":
+        base = ConstantPermeability(settings.permeability_value)
+    else:
+        base = KozenyCarman(sauter)
+    return ScaledPermeability(base, settings.permeability_scale)
+
+
+class MovingBoundary:
+    """A ram or piston moving through the fixed mesh along one axis.
+
+    Parameters
+    ----------
+    axis : int
+        0 (x: the die's ram) or 1 (y: the column's piston).
+    side : +1 or -1
+        The paste lies on the side ``side * (coordinate - position) > 0``.
+    position : callable
+        ``position() -> float``: current face position [d].
+    drained : bool
+        p = 0 on the face (else impermeable).
+    area : float
+        Face area [d^2] (for the pore force on it).
+    """
+
+    def __init__(self, axis, side, position, drained=False, area=1.0):
+        self.axis, self.side = int(axis), int(side)
+        self.position, self.drained, self.area = position, bool(drained), float(area)
+
+    def condition(self):
+        return FixedPressure(0.0) if self.drained else NoFlux()
+
+
+class NullCoupler:
+    """The uncoupled baseline: :meth:`advance` runs LAMMPS, nothing else."""
+
+    enabled = False
+    rows: list = []
+
+    def __init__(self, engine):
+        self.engine = engine
+
+    def advance(self, steps: int) -> None:
+        """Run ``steps`` DEM steps."""
+        self.engine.run(steps)
+
+    def refresh(self) -> None:
+        """Nothing to update."""
+
+    def inserted(self, ids) -> None:
+        """Nothing to record."""
+
+    def pore_pressure_at(self, points):
+        return np.zeros(len(points))
+
+    def summary(self) -> dict:
+        return {"coupling": False}
+
+
+class PoreCoupler:
+    """Darcy pore pressure exchanging volume fraction and drag with LAMMPS.
+
+    Parameters
+    ----------
+    engine : pastex.engine.engine.ParticleEngine
+        The particles (LAMMPS), with ``group`` defined.
+    mesh : meshio.Mesh
+        Tensor quad mesh of the fluid domain with named boundary sets.
+    settings : pastex.coupling.section.CouplingSection
+    viscosity : float
+        Fluid viscosity mu = eta_f [force time/d^2].
+    density : float
+        Particle density rho_p [mass/d^3] (the implicit scheme's mobility).
+    dt : float
+        DEM time step [time].
+    depth : float
+        Periodic depth in z of the planar domain [d].
+    kernel_width : float
+        Support of the mapping kernel [d].
+    sauter : float
+        Sauter diameter of the paste [d] (Kozeny-Carman).
+    boundaries : dict
+        Boundary name -> Darcy condition (the rest of the boundary is
+        impermeable).
+    open_boundaries : tuple of str
+        Boundaries through which paste leaves (fluid carried out with it).
+    open_region : callable, optional
+        Where outside the mesh the open boundary lies (see KernelMap).
+    periodic_x : bool
+        The particles are periodic along x across the mesh.
+    moving : MovingBoundary, optional
+        Ram or piston.
+    group : str
+        LAMMPS group of the particles that feel the pore pressure.
+    types : tuple of int
+        Their atom types.
+    inserted_fraction : float
+        Volume fraction of inserted paste (fluid enters with it).
+    """
+
+    enabled = True
+
+    def __init__(self, engine, mesh, settings, *, viscosity, density, dt, depth,
+                 kernel_width, sauter, boundaries, open_boundaries=(), open_region=None,
+                 periodic_x=False, moving=None, group="pastex_paste", types=(1, 2),
+                 inserted_fraction=None):
+        self.engine = engine
+        self.settings = settings
+        self.interval = int(settings.interval)
+        if self.interval < 1:
+            raise InputError(f"coupling.interval = {settings.interval} must be >= 1")
+        self.mu = float(viscosity)
+        self.density = float(density)
+        self.dt = float(dt)
+        self.depth = float(depth)
+        self.types = tuple(types)
+        self.moving = moving
+        self.open_boundaries = tuple(open_boundaries)
+        self.inserted_fraction = inserted_fraction
+        self.map = KernelMap(mesh, kernel_width, depth=depth, open_region=open_region,
+                             periodic_x=periodic_x)
+        self.map.check_kernel(0.0)
+        self.permeability = permeability_model(settings, sauter)
+        storage = 0.0
+        if settings.bulk_modulus is not None:
+            storage = 1.0 / settings.bulk_modulus   # times (1 - phi), set per solve
+        self._storage_scale = storage
+        self.solver = DarcySolver(mesh, self.mu, self.permeability, storage=storage,
+                                  boundaries=boundaries)
+        self._homogeneous = {n: (FixedPressure(0.0) if isinstance(c, FixedPressure) else c)
+                             for n, c in boundaries.items()}
+        self.corrector = None
+        if settings.scheme == "implicit" and settings.mobility_factor > 0:
+            self.corrector = DarcySolver(mesh, self.mu, self.permeability,
+                                         boundaries=self._homogeneous)
+        self.boundaries = dict(boundaries)
+        self.rows: list[dict] = []
+        self._since = 0
+        self._steps = 0
+        self._needs_setup = True
+        self._prev = None              # ids, x, volume, boundary position of the last step
+        self._inserted: set[int] = set()
+        self._grad_over_phi = np.zeros((self.map.n_cells, 2))
+        self._applied = np.zeros(self.map.n_cells)
+        self._phi = np.zeros(self.map.n_cells)
+        self._tables()
+        self.cumulative_error = 0.0
+        self.totals = {"fluid_out": 0.0, "fluid_injected": 0.0, "cavitated": 0.0}
+        engine.command(f"fix {FIX_ID} {group} external pf/array 1")
+        self._zero_forces()
+
+    # ------------------------------------------------------------ geometry
+    def _tables(self):
+        """Face lists for the advective fluid flux and the moving boundary."""
+        s = self.solver
+        self._fi = s._interior
+        self._c1, self._c2 = s._c1, s._c2
+        self._normals, self._areas = s.face_normals, s.face_areas
+        open_faces = [s.boundary_faces[n] for n in self.open_boundaries]
+        self._open_faces = (np.unique(np.concatenate(open_faces)) if open_faces
+                            else np.zeros(0, np.int64))
+        m = self.map
+        # neighbour of each cell one cell further along the push of the moving boundary
+        if self.moving is not None:
+            i = np.stack([m.cell_ix, m.cell_iy], axis=1)
+            i[:, self.moving.axis] += self.moving.side
+            ok = (i >= 0).all(axis=1) & (i[:, 0] < m.table.shape[0]) & (i[:, 1] < m.table.shape[1])
+            self._ahead = np.full(m.n_cells, -1, np.int64)
+            self._ahead[ok] = m.table[i[ok, 0], i[ok, 1]]
+
+    def _active(self, position):
+        if self.moving is None:
+            return np.ones(self.map.n_cells, bool)
+        c = self.map.centers[:, self.moving.axis]
+        return self.moving.side * (c - position) > 0
+
+    def _available(self, position, active):
+        """Volume [d^3] of each active cell on the paste side of the boundary."""
+        vol = self.map.cell_volumes
+        if self.moving is None or position is None:
+            return np.where(active, vol, 0.0)
+        ax, side = self.moving.axis, self.moving.side
+        lo, hi = self.map.cell_lo[:, ax], self.map.cell_hi[:, ax]
+        h = hi - lo
+        part = np.clip(hi - np.maximum(lo, position), 0.0, h) if side > 0 else \
+            np.clip(np.minimum(hi, position) - lo, 0.0, h)
+        avail = vol * part / h
+        out = np.where(active, avail, 0.0)
+        # the part of an inactive cell in front of the boundary belongs to
+        # its active neighbour
+        give = (~active) & (avail > 0)
+        to = self._ahead[give]
+        if np.any(to < 0) or np.any(~active[to]):
+            raise RunFailed("the ram face crossed more than half a pressure cell without a "
+                            "coupling step: shorten coupling.interval")
+        np.add.at(out, to, avail[give])
+        return out
+
+    # ------------------------------------------------------------ running
+    def advance(self, steps: int) -> None:
+        """Run ``steps`` DEM steps, with a coupling step every ``interval``."""
+        steps = int(steps)
+        while steps > 0:
+            n = min(steps, self.interval - self._since)
+            self.engine.run(n, setup=self._needs_setup)
+            self._needs_setup = False
+            self._since += n
+            self._steps += n
+            steps -= n
+            if self._since >= self.interval:
+                self._since = 0
+                self.step()
+
+    def refresh(self) -> None:
+        """Particles were inserted or removed: give each its current drag."""
+        self._needs_setup = True
+        a = self._particles()
+        weights = self.map.weights(a["x"], self.solver.active)
+        self._set_forces(a, weights)
+
+    def inserted(self, ids) -> None:
+        """Record inserted particle ids: their fluid enters with them."""
+        self._inserted.update(int(i) for i in np.asarray(ids).ravel())
+
+    def _particles(self):
+        a = self.engine.atoms("id", "x", "radius", "type")
+        sel = np.isin(a["type"], self.types)
+        a["mask"] = sel
+        for k in ("id", "x", "radius"):
+            a[k] = a[k][sel]
+        a["volume"] = 4.0 / 3.0 * math.pi * a["radius"] ** 3
+        return a
+
+    def _zero_forces(self):
+        f = self.engine.lmp.numpy.fix_external_get_force(FIX_ID)
+        f[:] = 0.0
+
+    def _set_forces(self, a, weights):
+        force = np.zeros((len(a["volume"]), 3))
+        force[:, :2] = -a["volume"][:, None] * weights.gather(self._grad_over_phi)
+        f = self.engine.lmp.numpy.fix_external_get_force(FIX_ID)
+        f[:] = 0.0
+        f[a["mask"]] = force
+        return force
+
+    # ------------------------------------------------------------ one step
+    def step(self) -> dict | None:
+        """One coupling step (see the module docstring); returns its diagnostics row."""
+        a = self._particles()
+        position = None if self.moving is None else float(self.moving.position())
+        active = self._active(position)
+        ram = self.moving.condition() if self.moving is not None else None
+        self.solver.set_active(active, ram=ram)
+        w1 = self.map.weights(a["x"], active)
+        vs1 = w1.spread(a["volume"])
+        avail1 = self._available(position, active)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            phi = np.where(active & (avail1 > 0), vs1 / np.where(avail1 > 0, avail1, 1.0), 0.0)
+        self._phi = phi
+        prev, self._prev = self._prev, (a["id"].copy(), a["x"].copy(), a["volume"].copy(),
+                                        position)
+        inserted = self._inserted
+        self._inserted = set()
+        if prev is None:
+            # the first step only records where the particles are
+            self._grad_over_phi[:] = 0.0
+            self._set_forces(a, w1)
+            return None
+        ids0, x0, vol0, pos0 = prev
+        T = self.interval * self.dt
+        w0 = self.map.weights(x0, active)
+        vs0 = w0.spread(vol0)
+        avail0 = self._available(pos0, active)
+        # displacements of the particles present at both ends
+        order = np.argsort(ids0)
+        loc = np.clip(np.searchsorted(ids0[order], a["id"]), 0, max(len(ids0) - 1, 0))
+        found = (ids0[order][loc] == a["id"]) if len(ids0) else np.zeros(len(a["id"]), bool)
+        dx = np.zeros((len(a["id"]), 2))
+        dx[found] = a["x"][found, :2] - x0[order][loc[found], :2]
+        if self.map.periodic_x:
+            period = self.map.x_nodes[-1] - self.map.x_nodes[0]
+            dx[:, 0] -= period * np.round(dx[:, 0] / period)
+        momentum = w1.spread(a["volume"][:, None] * dx / T)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u_s = np.where(vs1[:, None] > 0, momentum / np.where(vs1 > 0, vs1, 1.0)[:, None], 0.0)
+        # fluid brought in by inserted paste, at its composition
+        injected = np.zeros(self.map.n_cells)
+        new = ~found & np.isin(a["id"], list(inserted)) if inserted else np.zeros(len(a["id"]), bool)
+        if new.any() and self.inserted_fraction:
+            phi_in = self.inserted_fraction
+            injected = w1.spread(np.where(new, a["volume"], 0.0)) * (1.0 - phi_in) / phi_in
+        adv_cell, adv_out = self._advective(phi, u_s, active)
+        # discrete fluid balance of the interval, per unit cell volume and time
+        cell_vol = self.map.cell_volumes
+        expelled = (vs1 - vs0) - (avail1 - avail0) + injected
+        source = np.where(active, (expelled / T - adv_cell) / cell_vol, 0.0)
+        phi_k = np.clip(np.where(active, phi, 0.5), *_PHI_RANGE)
+        t0 = time.perf_counter()
+        its0 = self.solver.stats["iterations"]
+        p_old = self._applied.copy()
+        if self._storage_scale:
+            self.solver.storage = self._storage_scale * (1.0 - phi_k)
+        p_star, cav = self._solve(phi_k, source, T)
+        balance = self.solver.volume_balance()
+        flows = {name: self.solver.boundary_flow(name) * self.depth * T
+                 for name in self.boundaries}
+        if self.moving is not None:
+            flows["ram"] = self.solver.boundary_flow("ram") * self.depth * T
+        darcy_out = balance["outflow"] * self.depth * T
+        applied = p_star
+        if self.corrector is not None:
+            applied = self._correct(phi_k, active, p_star, p_old, T)
+        if self.settings.cavitation_pressure is not None:
+            applied = np.maximum(applied, self.settings.cavitation_pressure)
+        applied = np.where(active, applied, 0.0)
+        self._applied = applied
+        self.solver.set_pressure(applied)
+        grad = self.solver.gradient()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            self._grad_over_phi = np.where(phi[:, None] > 0, grad / np.where(
+                phi > 0, phi, 1.0)[:, None], 0.0)
+        force = self._set_forces(a, w1)
+        solve_time = time.perf_counter() - t0
+        # in - out - change of pore volume (all [d^3] over the interval)
+        pore1 = float((avail1 - vs1)[active].sum())
+        pore0 = float((avail0 - vs0)[active].sum())
+        out_total = darcy_out + adv_out * T
+        error = (pore1 - pore0) + out_total - float(injected.sum()) - cav
+        self.cumulative_error += error
+        self.totals["fluid_out"] += out_total
+        self.totals["fluid_injected"] += float(injected.sum())
+        self.totals["cavitated"] += cav
+        row = {"time": self._steps * self.dt, "step": self._steps,
+               "solid_volume": float(vs1.sum()), "pore_volume": pore1,
+               "fluid_out": out_total, "fluid_out_darcy": darcy_out,
+               "fluid_out_advected": adv_out * T, "fluid_injected": float(injected.sum()),
+               "cavitated_volume": cav,
+               "balance_error": error, "balance_error_relative": error / max(pore1, 1e-300),
+               "cumulative_balance_error": self.cumulative_error,
+               "drag_x": float(force[:, 0].sum()), "drag_y": float(force[:, 1].sum()),
+               "max_div_us": float(np.abs(source[active]).max()) if active.any() else 0.0,
+               "pore_pressure_max": float(applied[active].max()),
+               "pore_pressure_min": float(applied[active].min()),
+               "solver_iterations": self.solver.stats["iterations"] - its0,
+               "solver_time_s": solve_time,
+               "unmapped_particles": int(w1.unmapped.sum())}
+        for name, q in flows.items():
+            row[f"fluid_out_{name}"] = q
+        if self.moving is not None:
+            row["ram_pore_force"] = self.ram_pore_force()
+        if not np.all(np.isfinite(applied)):
+            raise RunFailed("the pore pressure became non-finite: the coupling is unstable; "
+                            "use coupling.scheme = 'implicit' or a shorter coupling.interval")
+        self.rows.append(row)
+        return row
+
+    def _advective(self, phi, u_s, active):
+        """Fluid carried with the solid: per cell net outflow and total out [d^3/time]."""
+        flux_density = (1.0 - phi)[:, None] * u_s          # (n_cells, 2)
+        fi = self._fi
+        c1, c2 = self._c1, self._c2
+        both = active[c1[fi]] & active[c2[fi]]
+        f = fi[both]
+        face = 0.5 * (flux_density[c1[f]] + flux_density[c2[f]])
+        q = np.einsum("ij,ij->i", face, self._normals[f]) * self._areas[f] * self.depth
+        n = self.map.n_cells
+        out = np.bincount(c1[f], q, n) - np.bincount(c2[f], q, n)
+        of = self._open_faces
+        of = of[active[c1[of]]]
+        q_open = np.einsum("ij,ij->i", flux_density[c1[of]], self._normals[of]) * \
+            self._areas[of] * self.depth
+        out += np.bincount(c1[of], q_open, n)
+        return out, float(q_open.sum())
+
+    def _solve(self, phi_k, source, T):
+        """p* with suction capped at the cavitation pressure (active set)."""
+        p_cav = self.settings.cavitation_pressure
+        slope = np.zeros(self.map.n_cells)
+        src = source.copy()
+        p = self.solver.solve(phi_k, source=src, dt=T)
+        cav = 0.0
+        if p_cav is None:
+            return p, cav
+        pinned = np.zeros(self.map.n_cells, bool)
+        for _ in range(8):
+            low = self.solver.active & (p < p_cav - 1e-12 * max(1.0, abs(p_cav))) & ~pinned
+            if not low.any():
+                break
+            pinned |= low
+            k = self.solver.cell_permeability(phi_k)
+            h2 = self.map.areas.min()
+            penalty = 1e8 * k.max() / (self.mu * h2)
+            slope = np.where(pinned, -penalty, 0.0)
+            src = np.where(pinned, source + penalty * p_cav, source)
+            p = self.solver.solve(phi_k, source=src, dt=T, source_slope=slope)
+        # volume of gas (vapour) the pinned cells made over the interval [d^3]
+        made = (src - source + slope * p) * self.map.cell_volumes * T
+        cav = float(made[pinned].sum())
+        return p, cav
+
+    def _correct(self, phi_k, active, p_star, p_old, T):
+        """Implicit scheme: p = p_old + dp, div((k/mu + M) grad dp) = A (p* - p_old)."""
+        c = self.corrector
+        c.set_active(active, ram=None if self.moving is None else (
+            FixedPressure(0.0) if self.moving.drained else NoFlux()))
+        p_old = np.where(active, p_old, 0.0)
+        residual = self.solver._matrix @ (p_star - p_old)      # [d^2/time] per unit depth
+        k = self.solver.cell_permeability(phi_k)
+        mobility = self.settings.mobility_factor * T / (2.0 * self.density * phi_k)
+        slope = -self.solver.storage / T if self._storage_scale else None
+        dp = c.solve(phi_k, source=residual / self.solver.cell_volumes,
+                     source_slope=slope, permeability=k + self.mu * mobility)
+        return p_old + dp
+
+    # ------------------------------------------------------------ outputs
+    @property
+    def pressure(self):
+        """Applied pore pressure per pressure cell [force/d^2]."""
+        return self._applied
+
+    @property
+    def volume_fraction(self):
+        """Mapped volume fraction per pressure cell at the last step [-]."""
+        return self._phi
+
+    def pore_pressure_at(self, points):
+        """Applied pore pressure at points (the containing pressure cell) [force/d^2]."""
+        cells = self.solver.locate(np.asarray(points, float))
+        return np.where(self.solver.active[cells], self._applied[cells], 0.0)
+
+    def ram_pore_force(self) -> float:
+        """Pore-pressure force on the ram or piston face [force] (0 if drained)."""
+        if self.moving is None or self.moving.drained:
+            return 0.0
+        p = self._applied
+        faces = self.solver._ram_faces
+        if len(faces) == 0:
+            return 0.0
+        cells = self.solver._ram_cell
+        a = self.solver.face_areas[faces]
+        return float((p[cells] * a).sum() / a.sum() * self.moving.area)
+
+    def summary(self) -> dict:
+        """Run-level coupling facts for summary.json."""
+        rows = self.rows
+        err = [abs(r["balance_error_relative"]) for r in rows]
+        return {"coupling": True, "coupling_scheme": self.settings.scheme,
+                "coupling_interval": self.interval, "coupling_steps": len(rows),
+                "pressure_cells": self.map.n_cells, "kernel_width": self.map.kernel_width,
+                "fluid_balance_error_max_relative": max(err) if err else 0.0,
+                "fluid_balance_error_cumulative": self.cumulative_error,
+                "fluid_out_total": self.totals["fluid_out"],
+                "fluid_injected_total": self.totals["fluid_injected"],
+                "cavitated_volume_total": self.totals["cavitated"],
+                "pressure_solver_time_s": float(sum(r["solver_time_s"] for r in rows)),
+                "pressure_solver_iterations": int(sum(r["solver_iterations"] for r in rows))}
