@@ -232,7 +232,10 @@ class PoreCoupler:
         self._phi = np.zeros(self.map.n_cells)
         self._tables()
         self.cumulative_error = 0.0
-        self.totals = {"fluid_out": 0.0, "fluid_injected": 0.0, "cavitated": 0.0}
+        self.totals = {"fluid_out": 0.0, "fluid_injected": 0.0, "cavitated": 0.0,
+                       "solid_out": 0.0}
+        #: per open boundary, solid and fluid volume that left through it [d^3]
+        self.extruded = {name: {"solid": 0.0, "fluid": 0.0} for name in self.open_boundaries}
         engine.command(f"fix {FIX_ID} {group} external pf/array 1")
         self._zero_forces()
 
@@ -376,7 +379,11 @@ class PoreCoupler:
         if new.any() and self.inserted_fraction:
             phi_in = self.inserted_fraction
             injected = w1.spread(np.where(new, a["volume"], 0.0)) * (1.0 - phi_in) / phi_in
-        adv_cell, adv_out = self._advective(phi, u_s, active)
+        adv_cell, adv_by_open = self._advective(phi, u_s, active)
+        adv_out = sum(adv_by_open.values())
+        # solid that crossed the open boundaries (kernel share carried out)
+        solid_in = float(np.where(new, a["volume"], 0.0) @ w1.share_in_domain())
+        solid_out = float(vs0.sum()) + solid_in - float(vs1.sum())
         # discrete fluid balance of the interval, per unit cell volume and time
         cell_vol = self.map.cell_volumes
         expelled = (vs1 - vs0) - (avail1 - avail0) + injected
@@ -391,6 +398,8 @@ class PoreCoupler:
         balance = self.solver.volume_balance()
         flows = {name: self.solver.boundary_flow(name) * self.depth * T
                  for name in self.boundaries}
+        for name in self.open_boundaries:       # fluid leaving with the paste too
+            flows[name] = flows.get(name, 0.0) + adv_by_open[name] * T
         if self.moving is not None:
             flows["ram"] = self.solver.boundary_flow("ram") * self.depth * T
         darcy_out = balance["outflow"] * self.depth * T
@@ -417,8 +426,14 @@ class PoreCoupler:
         self.totals["fluid_out"] += out_total
         self.totals["fluid_injected"] += float(injected.sum())
         self.totals["cavitated"] += cav
+        self.totals["solid_out"] += solid_out
+        if len(self.open_boundaries) == 1:
+            name = self.open_boundaries[0]
+            self.extruded[name]["solid"] += solid_out
+            self.extruded[name]["fluid"] += flows[name]
         row = {"time": self._steps * self.dt, "step": self._steps,
                "solid_volume": float(vs1.sum()), "pore_volume": pore1,
+               "solid_out": solid_out, "solid_in": solid_in,
                "fluid_out": out_total, "fluid_out_darcy": darcy_out,
                "fluid_out_advected": adv_out * T, "fluid_injected": float(injected.sum()),
                "cavitated_volume": cav,
@@ -442,7 +457,7 @@ class PoreCoupler:
         return row
 
     def _advective(self, phi, u_s, active):
-        """Fluid carried with the solid: per cell net outflow and total out [d^3/time]."""
+        """Fluid carried with the solid: per cell net outflow, and out per open boundary [d^3/time]."""
         flux_density = (1.0 - phi)[:, None] * u_s          # (n_cells, 2)
         fi = self._fi
         c1, c2 = self._c1, self._c2
@@ -457,7 +472,11 @@ class PoreCoupler:
         q_open = np.einsum("ij,ij->i", flux_density[c1[of]], self._normals[of]) * \
             self._areas[of] * self.depth
         out += np.bincount(c1[of], q_open, n)
-        return out, float(q_open.sum())
+        by_name = {}
+        for name in self.open_boundaries:
+            faces = np.isin(of, self.solver.boundary_faces[name])
+            by_name[name] = float(q_open[faces].sum())
+        return out, by_name
 
     def _solve(self, phi_k, source, T):
         """p* with suction capped at the cavitation pressure (active set)."""
@@ -527,6 +546,13 @@ class PoreCoupler:
         a = self.solver.face_areas[faces]
         return float((p[cells] * a).sum() / a.sum() * self.moving.area)
 
+    def extruded_fraction(self, name="outlet") -> float:
+        """Accumulated solid / (solid + fluid) volume through an open boundary [-]."""
+        e = self.extruded.get(name)
+        if not e or e["solid"] + e["fluid"] <= 0:
+            return math.nan
+        return e["solid"] / (e["solid"] + e["fluid"])
+
     def summary(self) -> dict:
         """Run-level coupling facts for summary.json."""
         rows = self.rows
@@ -539,5 +565,8 @@ class PoreCoupler:
                 "fluid_out_total": self.totals["fluid_out"],
                 "fluid_injected_total": self.totals["fluid_injected"],
                 "cavitated_volume_total": self.totals["cavitated"],
+                "solid_out_total": self.totals["solid_out"],
+                **{f"extrudate_volume_fraction_{name}": self.extruded_fraction(name)
+                   for name in self.open_boundaries},
                 "pressure_solver_time_s": float(sum(r["solver_time_s"] for r in rows)),
                 "pressure_solver_iterations": int(sum(r["solver_iterations"] for r in rows))}

@@ -1,0 +1,106 @@
+"""Coupler identities on real LAMMPS beds: drag = boundary force, harmonic k, balances."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pastex.coupling.coupler import MovingBoundary, PoreCoupler
+from pastex.coupling.section import CouplingSection
+from pastex.geometries.die_mesh import rectangle_mesh
+from pastex.solvers.darcy import FixedPressure
+from tests.coupling_helpers import frozen_bed, jittered_lattice
+
+L, W, DEPTH = 20.0, 8.0, 3.0
+
+
+def _coupler(eng, mesh, boundaries, scheme="lagged", interval=5, **kw):
+    settings = CouplingSection(enabled=True, scheme=scheme, interval=interval)
+    return PoreCoupler(eng, mesh, settings, viscosity=1.0, density=1.0, dt=1e-3, depth=DEPTH,
+                       kernel_width=2.0, sauter=1.0, boundaries=boundaries, **kw)
+
+
+@pytest.mark.parametrize("scheme", ["lagged", "implicit"])
+def test_fixed_bed_drag_equals_boundary_pressure_force(scheme):
+    rng = np.random.default_rng(7)
+    pos = jittered_lattice([0.1, -W / 2 + 0.1, 0.0], [L - 0.1, W / 2 - 0.1, DEPTH], 1.3, 0.15, rng)
+    eng = frozen_bed(pos, np.ones(len(pos)), [-2, -W / 2 - 2, 0], [L + 2, W / 2 + 2, DEPTH])
+    dp = 2.5
+    c = _coupler(eng, rectangle_mesh(L, W, 20, 8, origin=(0.0, -W / 2)),
+                 {"left": FixedPressure(dp), "right": FixedPressure(0.0)}, scheme=scheme)
+    for _ in range(4):        # the implicit scheme converges on a frozen bed
+        c.advance(5)
+    row = c.rows[-1]
+    s = c.solver
+    pf = s.face_pressure()
+    ext = s._ext_active
+    boundary_force = -DEPTH * (pf[ext, None] * s.face_areas[ext, None] * s.face_normals[ext]).sum(0)
+    drag = np.array([row["drag_x"], row["drag_y"]])
+    # the identity, and in a straight channel the pressure drop times the section
+    assert np.allclose(drag, boundary_force, rtol=1e-8, atol=1e-8 * dp * W * DEPTH)
+    assert row["drag_x"] == pytest.approx(dp * W * DEPTH, rel=1e-8)
+    f = eng.lmp.numpy.fix_external_get_force("pastex_pore")
+    assert f[:, 0].sum() == pytest.approx(row["drag_x"], rel=1e-12)
+    eng.close()
+
+
+def test_layered_bed_permeability_is_the_harmonic_mean():
+    """Packing varying along the flow only: k_eff = harmonic mean of k(phi_mapped)."""
+    lx, ly = 6.0, 20.0
+    xs, ys, zs = np.arange(0.5, lx, 1.0), np.arange(0.5, ly, 1.0), np.arange(0.5, DEPTH, 1.0)
+    X, Y, Z = np.meshgrid(xs, ys, zs, indexing="ij")
+    pos = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
+    diam = 0.75 + 0.2 * np.sin(2 * math.pi * pos[:, 1] / ly)       # denser, then looser
+    eng = frozen_bed(pos, diam, [0, -2, 0], [lx, ly + 2, DEPTH], periodic="p f p")
+    dp = 1.0
+    c = _coupler(eng, rectangle_mesh(lx, ly, 6, 20), {"bottom": FixedPressure(dp),
+                                                      "top": FixedPressure(0.0)},
+                 periodic_x=True)
+    c.advance(10)
+    T = c.interval * c.dt
+    q = c.rows[-1]["fluid_out_top"] / T
+    k_eff = q * 1.0 * ly / (dp * lx * DEPTH)
+    k = c.solver.cell_permeability(c.volume_fraction)
+    column = c.map.centers[:, 0] < 1.0
+    harmonic = column.sum() / np.sum(1.0 / k[column])
+    assert np.ptp(c.volume_fraction[column]) > 0.05
+    assert k_eff == pytest.approx(harmonic, rel=0.01)
+    eng.close()
+
+
+def test_moving_ram_closes_fluid_and_solid_balances():
+    """Paste pushed by an impermeable ram through a channel with an open exit.
+
+    The particles translate and compact (prescribed motion); the ram face
+    crosses several cell centres. Every coupling step closes the fluid
+    balance to 1e-6 of the pore volume, the solid balance exactly.
+    """
+    rng = np.random.default_rng(5)
+    pos = jittered_lattice([2.1, -W / 2 + 0.1, 0.0], [L - 0.1, W / 2 - 0.1, DEPTH], 1.3, 0.15, rng)
+    eng = frozen_bed(pos, np.ones(len(pos)), [-2, -W / 2 - 2, 0], [L + 8, W / 2 + 2, DEPTH])
+    v_ram = 0.5
+    eng.commands(["variable pastex_vx atom 0.5-0.01*(x-2.0)",
+                  "variable pastex_vy atom -0.01*y",
+                  "fix pastex_mv pastex_paste move variable NULL NULL NULL v_pastex_vx "
+                  "v_pastex_vy NULL"])
+    ram = MovingBoundary(0, +1, lambda: 2.0 + v_ram * c._steps * c.dt, area=W * DEPTH)
+    c = _coupler(eng, rectangle_mesh(L, W, 10, 4, origin=(0.0, -W / 2)),
+                 {"right": FixedPressure(0.0)}, scheme="implicit", interval=100,
+                 open_boundaries=("right",), open_region=lambda x, y: x > L, moving=ram)
+    mapped = []
+    for _ in range(40):
+        c.advance(100)
+        a = c._particles()
+        mapped.append((c.map.weights(a["x"], c.solver.active).spread(a["volume"]).sum(),
+                       a["volume"].sum()))
+    rows = c.rows
+    assert rows[-1]["time"] > 3.5 and rows[-1]["fluid_out_right"] > 0
+    assert max(abs(r["balance_error_relative"]) for r in rows) < 1e-6
+    assert abs(rows[-1]["cumulative_balance_error"]) < 1e-6 * rows[-1]["pore_volume"]
+    # solid: in the domain plus what left equals what there is
+    for r, (inside, total) in zip(rows, mapped[1:]):   # the first step only records
+        assert r["solid_volume"] == pytest.approx(inside, rel=1e-12)
+    assert rows[0]["solid_volume"] - rows[-1]["solid_volume"] == pytest.approx(
+        sum(r["solid_out"] for r in rows[1:]), rel=1e-10)
+    assert c.solver.active.sum() < c.map.n_cells      # the ram has deactivated cells
+    eng.close()

@@ -1,0 +1,88 @@
+"""Particle -> mesh kernel mapping: conservation, smoothness, bounds."""
+
+import numpy as np
+import pytest
+
+from pastex.coupling.mapping import KernelMap, hat_cdf
+from pastex.errors import InputError
+from pastex.geometries.die import PRESETS, SquareEntryDie
+from pastex.geometries.die_mesh import rectangle_mesh
+
+
+@pytest.fixture(scope="module")
+def die():
+    g = SquareEntryDie(**PRESETS["small"])
+    return g, KernelMap(g.fluid_mesh(1.0), 2.0, depth=g.depth,
+                        open_region=lambda x, y: x > g.x_exit)
+
+
+def test_hat_kernel_integrates_to_one():
+    u = np.linspace(-1.5, 1.5, 7)
+    assert hat_cdf(-1.0) == 0.0 and hat_cdf(1.0) == 1.0 and hat_cdf(0.0) == 0.5
+    assert np.all(np.diff(hat_cdf(u)) >= 0)
+
+
+def test_solid_volume_kept_at_walls_and_lost_only_through_the_exit(die):
+    g, km = die
+    rng = np.random.default_rng(3)
+    pts = np.column_stack([rng.uniform(0.5, g.x_exit + 1.5, 20000),
+                           rng.uniform(-11.5, 11.5, 20000)])
+    pts = pts[g.inside(pts) | (pts[:, 0] > g.x_exit) & (np.abs(pts[:, 1]) < 3.5)]
+    share = km.weights(pts).share_in_domain()
+    inner = pts[:, 0] < g.x_exit - km.half_width
+    # every particle away from the exit keeps its whole volume in the domain
+    assert np.allclose(share[inner], 1.0, rtol=0, atol=1e-12)
+    # across the exit the share falls smoothly from 1 to 0 (the hat's CDF)
+    near = ~inner
+    expected = hat_cdf((g.x_exit - pts[near, 0]) / km.half_width)
+    assert np.allclose(share[near], expected, atol=1e-12)
+
+
+def test_weights_are_smooth_across_faces(die):
+    _, km = die
+    x = np.column_stack([np.linspace(10.0, 12.0, 401), np.full(401, 0.3)])
+    w = km.weights(x).matrix.toarray()
+    jump = np.abs(np.diff(w, axis=1)).max()
+    assert jump < 0.01           # 0.005 d steps: no cell jumps by a bin's worth
+    second = np.abs(np.diff(w, 2, axis=1)).max()
+    assert second < 1e-4         # C1: first differences change smoothly
+
+
+def test_dense_packing_never_exceeds_one(die):
+    """A hexagonal close-packed layer (phi_area 0.907 per plane) maps below 1."""
+    g, km = die
+    a = 1.0
+    rows = []
+    for j, y in enumerate(np.arange(-11.5, 11.6, a * np.sqrt(3) / 2)):
+        xs = np.arange(0.5 + 0.5 * (j % 2), g.x_entry - 0.5, a)
+        rows.append(np.column_stack([xs, np.full(len(xs), y)]))
+    pts = np.concatenate(rows)
+    # three layers in depth 3: spheres of d = 1 stacked (simple stacking in z)
+    vol = np.full(len(pts), 3 * np.pi / 6)
+    phi = km.weights(pts).spread(vol) / km.cell_volumes
+    assert phi.max() < 0.75 and phi.max() > 0.5
+
+
+def test_periodic_wrap_conserves():
+    km = KernelMap(rectangle_mesh(10.0, 6.0, 5, 3), 3.0, periodic_x=True)
+    pts = np.array([[0.1, 3.0], [9.95, 1.0], [-0.3, 2.0], [10.4, 4.0]])
+    w = km.weights(pts)
+    assert np.allclose(w.share_in_domain(), 1.0, atol=1e-12)
+    # a particle just left of x = 10 puts mass in the first column of cells
+    first = km.centers[:, 0] < 2.0
+    assert w.matrix.toarray()[first, 1].sum() > 0.1
+
+
+def test_inactive_cells_hand_their_share_to_active_ones(die):
+    g, km = die
+    active = km.centers[:, 0] > 5.0
+    pts = np.array([[5.4, 0.0], [7.0, 3.0]])
+    w = km.weights(pts, active=active)
+    assert np.allclose(w.share_in_domain(), 1.0, atol=1e-12)
+    assert w.matrix.toarray()[~active].sum() == 0.0
+
+
+def test_kernel_narrower_than_particles_is_refused():
+    km = KernelMap(rectangle_mesh(10.0, 6.0, 10, 6), 1.0)
+    with pytest.raises(InputError, match="kernel_width"):
+        km.check_kernel(1.5)
