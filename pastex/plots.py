@@ -756,6 +756,41 @@ def volume_fraction_map(fields: CellFields, summary: dict, path, frame=None) -> 
     return _save(fig, path)
 
 
+def pore_pressure_map(fields: CellFields, summary: dict, path, frame=None) -> Path:
+    """Pore pressure p per cell (coupled runs).
+
+    Parameters
+    ----------
+    fields : CellFields
+        Holds ``pore_pressure`` [kn/d].
+    summary : dict
+        The run's summary (the pore part of the total pressure drop in the title).
+    path : path
+        PNG to write.
+    frame : int, optional
+        Frame number for the title.
+
+    Returns
+    -------
+    Path
+    """
+    p = fields.scalar("pore_pressure")
+    fig, ax = _subplots(figsize=_figsize(fields.bounds(), 1))
+    finite = p[np.isfinite(p)]
+    top = float(np.abs(finite).max()) if finite.size else 1.0
+    lo = float(finite.min()) if finite.size else 0.0
+    limits = (-top, top) if lo < 0 else (0.0, top if top > 0 else 1.0)
+    cell_map(ax, fields, p, cmap="RdBu_r" if lo < 0 else "viridis", limits=limits,
+             label="pore pressure p [kn/d]")
+    parts = [_frame_title(summary, fields, frame)]
+    text = _fmt(summary, "pore_pressure_drop_total")
+    if text and frame is None:
+        parts.append(f"pore part of the total drop {text}")
+    ax.set_title(";  ".join(parts) + ";  grey: no particles", fontsize=9)
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    return _save(fig, path)
+
+
 # ---------------------------------------------------------------------------
 # extrusion: profiles and time series
 
@@ -902,7 +937,16 @@ def ram_plot(ts: dict, summary: dict, path) -> Path:
     Path
     """
     fig, ax = _subplots(figsize=(6.4, 4.4))
-    ax.plot(ts["ram_displacement"], ts["ram_pressure"], lw=1.2, color="C3")
+    x = ts["ram_displacement"]
+    parts = all(k in ts and ts[k].dtype.kind == "f"
+                for k in ("ram_force_particle", "ram_force_pore"))
+    ax.plot(x, ts["ram_pressure"], lw=1.4, color="C3", label="total")
+    if parts and np.any(ts["ram_force_pore"] != 0):
+        area = ts["ram_force"] / np.where(ts["ram_pressure"] != 0, ts["ram_pressure"], np.nan)
+        area = float(np.nanmedian(area)) if np.isfinite(area).any() else 1.0
+        ax.plot(x, ts["ram_force_particle"] / area, lw=1.0, color="C0", label="particle (contacts)")
+        ax.plot(x, ts["ram_force_pore"] / area, lw=1.0, color="C2", label="pore pressure")
+        ax.legend(fontsize=8)
     ax.set_xlabel("ram displacement [d]")
     ax.set_ylabel("ram pressure = ram force / ram area [kn/d]")
     ax.grid(alpha=0.3)
@@ -961,6 +1005,10 @@ def plot_extrusion(run_dir, out_dir, summary: dict | None = None,
                                            out_dir / f"volume_fraction{suffix}.png", frame))
     else:
         _skip("volume-fraction map", f"{field_path.name} has no cell field 'volume_fraction'")
+    pore = fields.scalar("pore_pressure")
+    if summary.get("coupling") and pore is not None:
+        written.append(pore_pressure_map(fields, summary,
+                                         out_dir / f"pore_pressure{suffix}.png", frame))
     if not written:
         raise InputError(f"{field_path} has none of the cell fields velocity, pressure, "
                          "axial_stress, volume_fraction")

@@ -44,6 +44,11 @@ def load_case(path=None, data: dict | None = None):
         raise InputError(f"scene must be a string, got {data['scene']!r}")
     mod = scene_module(data["scene"])
     cls = getattr(mod, SCENES[data["scene"]][1])
+    if "coupling" in data and "coupling" not in cls.__dataclass_fields__:
+        coupled = [n for n, (m, c) in SCENES.items()
+                   if "coupling" in getattr(importlib.import_module(m), c).__dataclass_fields__]
+        raise InputError(f"[coupling]: scene {data['scene']!r} has no fluid mesh to couple "
+                         f"the pore pressure on; the coupling runs on: {', '.join(coupled)}")
     return mod, build_case(cls, data)
 
 

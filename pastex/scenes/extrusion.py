@@ -800,6 +800,7 @@ class ExtrusionRun:
             for w in plan.warnings:
                 print(f"pastex extrusion: warning: {w}", flush=True)
         self.setup()
+        t_production = time.perf_counter()
         (self.out / "fields").mkdir(exist_ok=True)
         n_int = case.run.intervals
         steps_per_interval = max(case.run.samples_per_interval,
@@ -878,6 +879,9 @@ class ExtrusionRun:
         write_csv(self.out / "profiles.csv", profile)
         summary = self._summary(fields, rows, avg_start, steps)
         summary["wall_time_s"] = time.perf_counter() - t0
+        summary["production_wall_time_s"] = time.perf_counter() - t_production
+        summary["paste_particle_steps"] = float(sum(r["particles"] for r in rows)
+                                                * steps_per_interval)
         write_csv(self.out / "timeseries.csv", rows)
         if self.coupler.enabled:
             write_csv(self.out / "coupling.csv", self.coupler.rows)

@@ -69,6 +69,28 @@ RAM = "ram"
 _LU_MAX_CELLS = 400000
 
 
+_BLAS_LIMITED = False
+
+
+def limit_blas_threads(threads: int = 1) -> None:
+    """Pin the BLAS/LAPACK thread pools of this process to ``threads``, once.
+
+    The pressure solve is sparse (CG, SuperLU, AMG): BLAS threads buy it
+    nothing, and at the default thread count they fight LAMMPS for the cores
+    (measured on 2 cores: 139-463 ms per 1e4-cell solve instead of 13-18 ms).
+    pastex pins them itself rather than relying on the user's environment.
+    """
+    global _BLAS_LIMITED
+    if _BLAS_LIMITED:
+        return
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:      # declared dependency; keep working without it
+        return
+    threadpool_limits(limits=threads, user_api="blas")
+    _BLAS_LIMITED = True
+
+
 class PermeabilityClampWarning(UserWarning):
     """k(phi) fell outside ``k_range`` in some cells and was clamped."""
 
@@ -230,6 +252,7 @@ class DarcySolver:
                              f"fipy, got {linear_solver!r}")
         self.linear_solver = linear_solver
         self.rtol = float(rtol)
+        limit_blas_threads()
 
         self.mesh = mesh
         self._fipy = to_fipy_mesh(mesh)
