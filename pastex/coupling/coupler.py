@@ -227,6 +227,7 @@ class PoreCoupler:
         self._needs_setup = True
         self._prev = None              # ids, x, volume, boundary position of the last step
         self._inserted: set[int] = set()
+        self._last_active, self._last_vs = None, None
         self._grad_over_phi = np.zeros((self.map.n_cells, 2))
         self._applied = np.zeros(self.map.n_cells)
         self._phi = np.zeros(self.map.n_cells)
@@ -353,13 +354,17 @@ class PoreCoupler:
         self._inserted = set()
         if prev is None:
             # the first step only records where the particles are
+            self._last_active, self._last_vs = active, vs1
             self._grad_over_phi[:] = 0.0
             self._set_forces(a, w1)
             return None
         ids0, x0, vol0, pos0 = prev
         T = self.interval * self.dt
-        w0 = self.map.weights(x0, active)
-        vs0 = w0.spread(vol0)
+        if self._last_active is not None and np.array_equal(active, self._last_active):
+            vs0 = self._last_vs            # same cells: the last step's mapping holds
+        else:
+            vs0 = self.map.weights(x0, active).spread(vol0)
+        self._last_active, self._last_vs = active, vs1
         avail0 = self._available(pos0, active)
         # displacements of the particles present at both ends
         order = np.argsort(ids0)
@@ -405,7 +410,8 @@ class PoreCoupler:
         darcy_out = balance["outflow"] * self.depth * T
         applied = p_star
         if self.corrector is not None:
-            applied = self._correct(phi_k, active, p_star, p_old, T)
+            applied = self._correct(phi_k, active, p_star, p_old, source, T)
+        self._source_prev = np.where(active, source, 0.0)
         if self.settings.cavitation_pressure is not None:
             applied = np.maximum(applied, self.settings.cavitation_pressure)
         applied = np.where(active, applied, 0.0)
@@ -504,15 +510,32 @@ class PoreCoupler:
         cav = float(made[pinned].sum())
         return p, cav
 
-    def _correct(self, phi_k, active, p_star, p_old, T):
-        """Implicit scheme: p = p_old + dp, div((k/mu + M) grad dp) = A (p* - p_old)."""
+    def _correct(self, phi_k, active, p_star, p_old, source, T):
+        """Implicit scheme: the pressure that keeps the *next* interval's motion admissible.
+
+        The source s_n of the interval just ended comes from the mean solid
+        velocity over it; with the accelerations of the last two intervals
+        the velocity at the end of the next one is predicted,
+        s_pred = s_n + 1.5 (s_n - s_(n-1)), and the pressure change dp that
+        stops it from violating the fluid balance solves
+
+            div((k/mu + M) grad dp) = s_pred - (Darcy outflow of p_old)
+                                    = A_k (p* - p_old) + V (s_pred - s_n),
+
+        M = T/(rho_p phi) the velocity a pressure gradient held for T gives a
+        particle (docs/coupling.md: without the prediction the particles'
+        inertia makes the correction overshoot, growing by sqrt(2) a step).
+        """
         c = self.corrector
         c.set_active(active, ram=None if self.moving is None else (
             FixedPressure(0.0) if self.moving.drained else NoFlux()))
         p_old = np.where(active, p_old, 0.0)
-        residual = self.solver._matrix @ (p_star - p_old)      # [d^2/time] per unit depth
+        prev = getattr(self, "_source_prev", None)
+        predicted = source if prev is None else source + 1.5 * (source - prev)
+        residual = self.solver._matrix @ (p_star - p_old) + \
+            self.solver.cell_volumes * np.where(active, predicted - source, 0.0)
         k = self.solver.cell_permeability(phi_k)
-        mobility = self.settings.mobility_factor * T / (2.0 * self.density * phi_k)
+        mobility = self.settings.mobility_factor * T / (self.density * phi_k)
         slope = -self.solver.storage / T if self._storage_scale else None
         dp = c.solve(phi_k, source=residual / self.solver.cell_volumes,
                      source_slope=slope, permeability=k + self.mu * mobility)

@@ -19,7 +19,7 @@ class CouplingSection:
     scheme: str = param("implicit", "-", "implicit: pressure correction against the skeleton's "
                         "inertial mobility (stable at any interval); lagged: solve p, hold the "
                         "force for `interval` steps (the naive reference)", choices=SCHEMES)
-    interval: int = param(20, "-", "DEM steps per pressure solve (coupling interval N)", lo=1)
+    interval: int = param(10, "-", "DEM steps per pressure solve (coupling interval N)", lo=1)
     cell_size: float | None = param(None, "d", "edge of the pressure cells (default: the "
                                     "scene's measurement cell size)", lo=0, lo_open=True,
                                     optional=True)

@@ -1,0 +1,94 @@
+"""A short coupled ram extrusion through a W = 12 d die (CI-sized)."""
+
+import csv
+import json
+
+import meshio
+import numpy as np
+import pytest
+
+from pastex.cli import main
+
+CASE = """scene = "extrusion"
+seed = 2
+[die]
+preset = "small"
+barrel_width = 20.0
+barrel_length = 24.0
+die_width = 12.0
+die_length = 6.0
+depth = 2.0
+[paste]
+fill_fraction = 0.58
+[contact]
+friction = 0.1
+[lubrication]
+viscosity = 0.05
+h_min = 0.02
+h_max = 0.1
+[drive]
+kind = "ram"
+ram_velocity = 0.2
+ram_stroke = 2.5
+[run]
+intervals = 8
+field_frames = 2
+compaction_steps = 3000
+[time]
+stokes_max = 0.1
+[coupling]
+enabled = true
+interval = 10
+cell_size = 2.0
+"""
+
+
+@pytest.fixture(scope="module")
+def coupled(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("coupled")
+    case = tmp / "case.toml"
+    case.write_text(CASE)
+    out = tmp / "out"
+    assert main(["run", str(case), "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_fluid_balance_closes_every_coupling_step(coupled):
+    rows = list(csv.DictReader(open(coupled / "coupling.csv")))
+    assert len(rows) > 100
+    err = [abs(float(r["balance_error_relative"])) for r in rows]
+    assert max(err) < 1e-6
+    s = json.loads((coupled / "summary.json").read_text())
+    assert s["coupling"] is True and s["fluid_balance_error_max_relative"] < 1e-6
+    # the ram sweeps pore volume: fluid leaves through the die exit
+    assert s["fluid_out_total"] > 0 and s["solid_out_total"] > 0
+    assert 0.3 < s["extrudate_volume_fraction_outlet"] < 0.75
+
+
+def test_total_stress_and_ram_force_include_the_pore_pressure(coupled):
+    s = json.loads((coupled / "summary.json").read_text())
+    assert s["ram_force"] == pytest.approx(s["ram_force_particle"] + s["ram_force_pore"],
+                                           rel=1e-9)
+    assert s["pressure_drop_total"] == pytest.approx(
+        s["particle_pressure_drop_total"] + s["pore_pressure_drop_total"], rel=1e-9)
+    # an impermeable ram on a nearly undrained billet: the fluid carries load
+    assert s["ram_force_pore"] > 0
+    ts = list(csv.DictReader(open(coupled / "timeseries.csv")))
+    assert {"ram_force_particle", "ram_force_pore", "pore_fluid_out_outlet",
+            "pore_cumulative_balance_error", "pore_solver_iterations",
+            "pore_max_div_us", "pore_drag_x"} <= set(ts[0])
+
+
+def test_fields_stay_below_one_and_carry_the_pore_pressure(coupled):
+    m = meshio.read(coupled / "fields" / "mean.vtu")
+    phi = m.cell_data["volume_fraction"][0]
+    assert np.nanmax(phi) < 0.8
+    assert "pore_pressure" in m.cell_data and "particle_pressure" in m.cell_data
+    p = meshio.read(coupled / "fields" / "pore_pressure.vtu")
+    assert np.all(np.isfinite(p.cell_data["pore_pressure"][0]))
+
+
+def test_plot_draws_pore_pressure_and_ram_parts(coupled, tmp_path):
+    assert main(["plot", str(coupled), "--out", str(tmp_path)]) == 0
+    names = {p.name for p in tmp_path.iterdir()}
+    assert {"pore_pressure.png", "volume_fraction.png", "ram.png"} <= names
