@@ -190,7 +190,7 @@ class PoreCoupler:
     def __init__(self, engine, mesh, settings, *, viscosity, density, dt, depth,
                  kernel_width, sauter, boundaries, open_boundaries=(), open_region=None,
                  periodic_x=False, moving=None, group="pastex_paste", types=(1, 2),
-                 inserted_fraction=None):
+                 inserted_fraction=None, damping_time=None):
         self.engine = engine
         self.settings = settings
         self.interval = int(settings.interval)
@@ -204,6 +204,8 @@ class PoreCoupler:
         self.moving = moving
         self.open_boundaries = tuple(open_boundaries)
         self.inserted_fraction = inserted_fraction
+        #: velocity relaxation time of a background drag on the particles [time]
+        self.damping_time = damping_time
         self.map = KernelMap(mesh, kernel_width, depth=depth, open_region=open_region,
                              periodic_x=periodic_x)
         self.map.check_kernel(0.0)
@@ -531,15 +533,31 @@ class PoreCoupler:
             FixedPressure(0.0) if self.moving.drained else NoFlux()))
         p_old = np.where(active, p_old, 0.0)
         prev = getattr(self, "_source_prev", None)
-        predicted = source if prev is None else source + 1.5 * (source - prev)
+        lag, response = self._response(T)
+        predicted = source if prev is None else source + lag * (source - prev)
         residual = self.solver._matrix @ (p_star - p_old) + \
             self.solver.cell_volumes * np.where(active, predicted - source, 0.0)
         k = self.solver.cell_permeability(phi_k)
-        mobility = self.settings.mobility_factor * T / (self.density * phi_k)
+        mobility = self.settings.mobility_factor * response / (self.density * phi_k)
         slope = -self.solver.storage / T if self._storage_scale else None
         dp = c.solve(phi_k, source=residual / self.solver.cell_volumes,
                      source_slope=slope, permeability=k + self.mu * mobility)
         return p_old + dp
+
+    def _response(self, T):
+        """Predictor weight and velocity response time of the particles over T.
+
+        Free particles: a force held for T changes the velocity by F T/m and
+        the acceleration persists (weight 1.5, response T). With a background
+        drag of relaxation time tau the velocity saturates at F tau/m: the
+        response is tau (1 - exp(-T/tau)) and the acceleration of the last
+        interval decays by exp(-T/tau) before the next.
+        """
+        tau = self.damping_time
+        if not tau:
+            return 1.5, T
+        decay = math.exp(-T / tau)
+        return 1.5 * decay, tau * (1.0 - decay)
 
     # ------------------------------------------------------------ outputs
     @property

@@ -15,6 +15,7 @@ from pastex.errors import InputError
 SCENES = {
     "rheometer": ("pastex.scenes.rheometer", "RheometerCase"),
     "extrusion": ("pastex.scenes.extrusion", "ExtrusionCase"),
+    "column": ("pastex.scenes.column", "ColumnCase"),
 }
 
 #: the built-in case ``pastex run`` uses when given no file
