@@ -50,6 +50,12 @@ class ColumnGeometry:
                         lo=0, lo_open=True)
     wall_diameter: float = param(0.5, "d", "diameter of the base and piston spheres",
                                  lo=0.1, hi=1.0)
+    load_ramp: float = param(0.0, "time", "the step load rises linearly over this time (0: "
+                             "at once); keep it far below the consolidation time", lo=0)
+    oedometric_modulus: float | None = param(None, "force/d^2", "E_oed of this packing and load "
+                                             "step from a drained run (coupling off): the "
+                                             "summary and plot then compare with Terzaghi's "
+                                             "series", lo=0, lo_open=True, optional=True)
     damping_time: float | None = param(None, "time", "relaxation time m/gamma of the "
                                        "background drag on each particle (default: the "
                                        "layer's elastic crossing time)", lo=0, lo_open=True,
@@ -319,9 +325,17 @@ class ColumnSimulation:
         # the coupler's first step records positions; then the load steps up
         if coupler.enabled:
             coupler.advance(coupler.interval)
+        f0, f1 = self._piston_force(c.preload), self._piston_force(c.preload + c.load)
+        if c.load_ramp > 0:
+            step0 = int(self.eng.lmp.extract_global("ntimestep"))
+            ramp = max(1, int(round(c.load_ramp / self.dt)))
+            self.eng.command(f"variable pastex_fy equal {f0:.17g}+({f1 - f0:.17g})*"
+                             f"min(1.0,(step-{step0})/{ramp})")
+            force = "v_pastex_fy"
+        else:
+            force = f"{f1:.17g}"
         self.eng.commands(["unfix pastex_load",
-                           f"fix pastex_load pastex_piston aveforce 0.0 "
-                           f"{self._piston_force(c.preload + c.load):.17g} 0.0"])
+                           f"fix pastex_load pastex_piston aveforce 0.0 {force} 0.0"])
         face0 = self.piston_face()
         n_s = case.run.samples
         steps_total = int(math.ceil(case.run.duration / self.dt))
@@ -380,7 +394,59 @@ class ColumnSimulation:
                "damping_time": self.damping_time, "n_particles": int(self.eng.natoms),
                "duration": rows[-1]["time"]}
         out.update(self.coupler.summary())
+        if c.oedometric_modulus is not None and self.coupler.enabled:
+            out.update(terzaghi_comparison(rows, face0, k, c.oedometric_modulus,
+                                           case.lubrication.viscosity, c.load))
         return out
+
+
+def terzaghi_comparison(rows, height, permeability, modulus, viscosity, load) -> dict:
+    """A consolidation run against Terzaghi's series (DESIGN section 5, item 3).
+
+    Settlement is normalised by its final value load H / E_oed (the drained
+    run's, on the same packing and load step); T_v = c_v t / H^2 with
+    c_v = k E_oed / mu; the mid-height pore pressure against the series at
+    z = H/2.
+
+    Returns
+    -------
+    dict
+        ``c_v``, ``consolidation_time`` H^2/c_v, measured and series T_50 and
+        T_90 with their relative errors, the largest settlement error (degree
+        of consolidation, after T_v = 0.01) and the largest mid-height
+        pressure deviation over the load after T_v = 0.01 (and after 0.1).
+    """
+    from pastex.solvers.terzaghi import terzaghi_degree, terzaghi_pressure
+
+    t = np.array([r["time"] for r in rows])
+    settle = np.array([r["settlement"] for r in rows])
+    p_mid = np.array([r["mid_pore_pressure"] for r in rows])
+    c_v = permeability * modulus / viscosity
+    tv = c_v * t / height ** 2
+    u = settle / (load * height / modulus)
+    u_exact = np.array([terzaghi_degree(x) for x in tv])
+    p_exact = np.array([float(terzaghi_pressure(0.5, x, load)) for x in tv])
+
+    def crossing(level, curve):
+        i = int(np.argmax(curve >= level))
+        if curve[i] < level or i == 0:
+            return math.nan
+        return float(np.interp(level, curve[i - 1:i + 1], tv[i - 1:i + 1]))
+
+    grid = np.linspace(1e-4, 3.0, 30000)
+    exact = np.array([terzaghi_degree(x) for x in grid])
+    t50_s, t90_s = (float(np.interp(v, exact, grid)) for v in (0.5, 0.9))
+    t50, t90 = crossing(0.5, u), crossing(0.9, u)
+    late = tv > 0.01
+    return {"c_v": c_v, "consolidation_time": height ** 2 / c_v,
+            "T50": t50, "T50_series": t50_s, "T50_error": t50 / t50_s - 1.0,
+            "T90": t90, "T90_series": t90_s, "T90_error": t90 / t90_s - 1.0,
+            "settlement_error_max": float(np.abs(u - u_exact)[late].max()),
+            "pore_pressure_deviation_max": float(np.abs(p_mid - p_exact)[late].max() / load),
+            "pore_pressure_deviation_after_0.1": float(
+                np.abs(p_mid - p_exact)[tv > 0.1].max() / load) if np.any(tv > 0.1)
+            else math.nan,
+            "time_factor_end": float(tv[-1])}
 
 
 def run(case: ColumnCase, out_dir: Path, quiet: bool = False) -> dict:
