@@ -294,8 +294,74 @@ def plot_run(run_dir, out_dir=None, frame: int | None = None) -> list[Path]:
         return plot_rheometer(run_dir, out_dir, summary)
     if scene == "extrusion":
         return plot_extrusion(run_dir, out_dir, summary, frame=frame)
+    if scene == "column":
+        if frame is not None:
+            raise InputError("--frame applies to extrusion runs; this is a column run")
+        out_dir.mkdir(parents=True, exist_ok=True)
+        ts = read_columns(run_dir / "timeseries.csv", ("time", "settlement"))
+        return [consolidation_plot(ts, summary, out_dir / "consolidation.png")]
     raise InputError(f"{run_dir / 'summary.json'}: key 'scene' is {scene!r}; "
-                     "pastex plot knows 'rheometer' and 'extrusion'")
+                     "pastex plot knows 'rheometer', 'extrusion' and 'column'")
+
+
+def consolidation_plot(ts: dict, summary: dict, path) -> Path:
+    """Settlement and mid-height pore pressure of a column run, with Terzaghi's series.
+
+    Parameters
+    ----------
+    ts : dict
+        Columns of ``timeseries.csv`` (``time``, ``settlement``, ``mid_pore_pressure``).
+    summary : dict
+        The run's summary; with ``c_v`` (a coupled run given the drained
+        E_oed) the axes are T_v and the degree of consolidation, and the
+        series is drawn.
+    path : path
+        PNG to write.
+
+    Returns
+    -------
+    Path
+    """
+    from pastex.solvers.terzaghi import terzaghi_degree, terzaghi_pressure
+
+    fig, (a1, a2) = _subplots(1, 2, figsize=(10.0, 4.0))
+    t, settle = ts["time"], ts["settlement"]
+    load, height = summary.get("load", 1.0), summary.get("layer_height", 1.0)
+    if "c_v" in summary:
+        tv = summary["c_v"] * t / height ** 2
+        grid = np.logspace(-3, np.log10(max(tv.max(), 1e-2)), 200)
+        modulus = summary["c_v"] * summary["viscosity"] / summary["permeability_effective"]
+        u = settle * modulus / (load * height)
+        a1.semilogx(grid, [terzaghi_degree(x) for x in grid], "k-", lw=1, label="Terzaghi series")
+        a1.semilogx(tv, u, "o", ms=3, color="C0", label="DEM + Darcy")
+        a1.set_ylabel("degree of consolidation U = settlement / final [-]")
+        a1.invert_yaxis()
+        text = (f"T50 {summary['T50_error']:+.1%}, T90 {summary['T90_error']:+.1%}, "
+                f"max |dU| {summary['settlement_error_max']:.3f}")
+        a1.set_title(text, fontsize=9)
+        if "mid_pore_pressure" in ts:
+            a2.semilogx(grid, [float(terzaghi_pressure(0.5, x, 1.0)) for x in grid], "k-",
+                        lw=1, label="Terzaghi series")
+            a2.semilogx(tv, ts["mid_pore_pressure"] / load, "o", ms=3, color="C3",
+                        label="DEM + Darcy")
+        a2.set_title(f"max |dp|/q after T_v 0.01: {summary['pore_pressure_deviation_max']:.2f}",
+                     fontsize=9)
+        for ax in (a1, a2):
+            ax.set_xlabel("time factor T_v = c_v t / H^2 [-]")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+    else:
+        a1.plot(t, settle, "-", color="C0")
+        a1.set_xlabel("time after the load step")
+        a1.set_ylabel("settlement [d]")
+        if "mid_pore_pressure" in ts:
+            a2.plot(t, ts["mid_pore_pressure"] / load, "-", color="C3")
+        a2.set_xlabel("time after the load step")
+    a2.set_ylabel("mid-height pore pressure p / q [-]")
+    fig.suptitle(f"column consolidation, H = {height:.3g} d, load step q = {load:g}",
+                 fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
 
 
 def _save(fig, path) -> Path:

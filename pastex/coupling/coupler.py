@@ -537,11 +537,18 @@ class PoreCoupler:
         predicted = source if prev is None else source + lag * (source - prev)
         residual = self.solver._matrix @ (p_star - p_old) + \
             self.solver.cell_volumes * np.where(active, predicted - source, 0.0)
+        effect = getattr(self, "_effect_prev", None)
+        if effect is not None and prev is not None and len(effect) == len(residual):
+            # the last correction acted for one interval only: half of its
+            # velocity change is not in s_n yet (a_n T = du + dg_n T/(2 rho))
+            residual = residual - 0.5 * lag * np.where(active, effect, 0.0)
         k = self.solver.cell_permeability(phi_k)
         mobility = self.settings.mobility_factor * response / (self.density * phi_k)
         slope = -self.solver.storage / T if self._storage_scale else None
         dp = c.solve(phi_k, source=residual / self.solver.cell_volumes,
                      source_slope=slope, permeability=k + self.mu * mobility)
+        # what dp does to the solid's source over a full interval (A_M dp)
+        self._effect_prev = c._matrix @ dp - self.solver._matrix @ dp
         return p_old + dp
 
     def _response(self, T):

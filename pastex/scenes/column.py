@@ -50,8 +50,6 @@ class ColumnGeometry:
                         lo=0, lo_open=True)
     wall_diameter: float = param(0.5, "d", "diameter of the base and piston spheres",
                                  lo=0.1, hi=1.0)
-    load_ramp: float = param(0.0, "time", "the step load rises linearly over this time (0: "
-                             "at once); keep it far below the consolidation time", lo=0)
     oedometric_modulus: float | None = param(None, "force/d^2", "E_oed of this packing and load "
                                              "step from a drained run (coupling off): the "
                                              "summary and plot then compare with Terzaghi's "
@@ -325,15 +323,7 @@ class ColumnSimulation:
         # the coupler's first step records positions; then the load steps up
         if coupler.enabled:
             coupler.advance(coupler.interval)
-        f0, f1 = self._piston_force(c.preload), self._piston_force(c.preload + c.load)
-        if c.load_ramp > 0:
-            step0 = int(self.eng.lmp.extract_global("ntimestep"))
-            ramp = max(1, int(round(c.load_ramp / self.dt)))
-            self.eng.command(f"variable pastex_fy equal {f0:.17g}+({f1 - f0:.17g})*"
-                             f"min(1.0,(step-{step0})/{ramp})")
-            force = "v_pastex_fy"
-        else:
-            force = f"{f1:.17g}"
+        force = f"{self._piston_force(c.preload + c.load):.17g}"
         self.eng.commands(["unfix pastex_load",
                            f"fix pastex_load pastex_piston aveforce 0.0 {force} 0.0"])
         face0 = self.piston_face()
@@ -394,9 +384,22 @@ class ColumnSimulation:
                "damping_time": self.damping_time, "n_particles": int(self.eng.natoms),
                "duration": rows[-1]["time"]}
         out.update(self.coupler.summary())
+        if self.coupler.enabled:
+            # k of the layer as the flow sees it: series (harmonic mean) over the
+            # rows of cells of the mean k of each row, from the mapped phi
+            cp = self.coupler
+            kc = cp.solver.cell_permeability(np.clip(np.where(cp.solver.active,
+                                                              cp.volume_fraction, 0.5),
+                                                     1e-3, 0.95))
+            rows_y = cp.map.cell_iy[cp.solver.active]
+            k_rows = np.bincount(rows_y, kc[cp.solver.active]) / np.maximum(
+                np.bincount(rows_y), 1)
+            k_rows = k_rows[np.bincount(rows_y) > 0]
+            out["permeability_effective"] = float(len(k_rows) / np.sum(1.0 / k_rows))
         if c.oedometric_modulus is not None and self.coupler.enabled:
-            out.update(terzaghi_comparison(rows, face0, k, c.oedometric_modulus,
-                                           case.lubrication.viscosity, c.load))
+            out.update(terzaghi_comparison(rows, face0, out["permeability_effective"],
+                                           c.oedometric_modulus, case.lubrication.viscosity,
+                                           c.load))
         return out
 
 
