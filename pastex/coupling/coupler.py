@@ -342,6 +342,11 @@ class PoreCoupler:
         a = self._particles()
         position = None if self.moving is None else float(self.moving.position())
         active = self._active(position)
+        if self.moving is not None and active.all():
+            raise RunFailed(f"the ram (piston) face at {position:.4g} d has left the pressure "
+                            "mesh: the paste expanded behind it, so the coupling has become "
+                            "unstable; use coupling.scheme = 'implicit', a shorter "
+                            "coupling.interval or a larger permeability")
         ram = self.moving.condition() if self.moving is not None else None
         self.solver.set_active(active, ram=ram)
         w1 = self.map.weights(a["x"], active)
@@ -389,7 +394,8 @@ class PoreCoupler:
         adv_cell, adv_by_open = self._advective(phi, u_s, active)
         adv_out = sum(adv_by_open.values())
         # solid that crossed the open boundaries (kernel share carried out)
-        solid_in = float(np.where(new, a["volume"], 0.0) @ w1.share_in_domain())
+        solid_in = (float(np.where(new, a["volume"], 0.0) @ w1.share_in_domain())
+                    if new.any() else 0.0)
         solid_out = float(vs0.sum()) + solid_in - float(vs1.sum())
         # discrete fluid balance of the interval, per unit cell volume and time
         cell_vol = self.map.cell_volumes
