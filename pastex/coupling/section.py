@@ -19,10 +19,9 @@ class CouplingSection:
     scheme: str = param("implicit", "-", "implicit: pressure correction against the skeleton's "
                         "inertial mobility (stable at any interval); lagged: solve p, hold the "
                         "force for `interval` steps (the naive reference)", choices=SCHEMES)
-    interval: int = param(10, "-", "DEM steps per pressure solve (coupling interval N)", lo=1)
-    cell_size: float | None = param(None, "d", "edge of the pressure cells (default: the "
-                                    "scene's measurement cell size)", lo=0, lo_open=True,
-                                    optional=True)
+    interval: int = param(20, "-", "DEM steps per pressure solve (coupling interval N)", lo=1)
+    cell_size: float | None = param(2.0, "d", "edge of the pressure cells", lo=0,
+                                    lo_open=True, optional=True)
     kernel_width: float | None = param(None, "d", "support of the hat kernel that maps particles "
                                        "to cells, per axis; at least the largest particle "
                                        "diameter (default: max(2 cell_size, largest diameter))",
