@@ -92,3 +92,50 @@ def test_plot_draws_pore_pressure_and_ram_parts(coupled, tmp_path):
     assert main(["plot", str(coupled), "--out", str(tmp_path)]) == 0
     names = {p.name for p in tmp_path.iterdir()}
     assert {"pore_pressure.png", "volume_fraction.png", "ram.png"} <= names
+
+
+FORCE_CASE = """scene = "extrusion"
+seed = 4
+[die]
+preset = "small"
+barrel_width = 20.0
+barrel_length = 24.0
+die_width = 12.0
+die_length = 6.0
+depth = 2.0
+[paste]
+fill_fraction = 0.58
+[contact]
+friction = 0.1
+[lubrication]
+viscosity = 0.05
+h_min = 0.02
+h_max = 0.1
+[drive]
+kind = "force"
+force = 1.0
+[run]
+duration = 6.0
+intervals = 8
+field_frames = 1
+compaction_steps = 3000
+[time]
+stokes_max = 0.1
+[coupling]
+enabled = true
+"""
+
+
+def test_force_drive_brings_fluid_with_the_inserted_paste(tmp_path):
+    case = tmp_path / "force.toml"
+    case.write_text(FORCE_CASE)
+    out = tmp_path / "out"
+    assert main(["run", str(case), "--out", str(out), "--quiet"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    rows = list(csv.DictReader(open(out / "coupling.csv")))
+    assert max(abs(float(r["balance_error_relative"])) for r in rows) < 1e-6
+    inserted = sum(int(r["inserted"]) for r in csv.DictReader(open(out / "timeseries.csv")))
+    assert inserted > 0
+    # fluid enters with the inserted paste at the fill fraction's composition
+    solid_in = sum(float(r["solid_in"]) for r in rows)
+    assert s["fluid_injected_total"] == pytest.approx(solid_in * (1 - 0.58) / 0.58, rel=1e-9)

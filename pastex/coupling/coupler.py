@@ -214,14 +214,17 @@ class PoreCoupler:
         if settings.bulk_modulus is not None:
             storage = 1.0 / settings.bulk_modulus   # times (1 - phi), set per solve
         self._storage_scale = storage
+        from pastex.solvers.darcy import DIRECT_MAX_CELLS
+
+        solver = "lu" if self.map.n_cells <= DIRECT_MAX_CELLS else "auto"
         self.solver = DarcySolver(mesh, self.mu, self.permeability, storage=storage,
-                                  boundaries=boundaries)
+                                  boundaries=boundaries, linear_solver=solver)
         self._homogeneous = {n: (FixedPressure(0.0) if isinstance(c, FixedPressure) else c)
                              for n, c in boundaries.items()}
         self.corrector = None
         if settings.scheme == "implicit" and settings.mobility_factor > 0:
             self.corrector = DarcySolver(mesh, self.mu, self.permeability,
-                                         boundaries=self._homogeneous)
+                                         boundaries=self._homogeneous, linear_solver=solver)
         self.boundaries = dict(boundaries)
         self.rows: list[dict] = []
         self._since = 0
@@ -548,7 +551,7 @@ class PoreCoupler:
             # the last correction acted for one interval only: half of its
             # velocity change is not in s_n yet (a_n T = du + dg_n T/(2 rho))
             residual = residual - 0.5 * lag * np.where(active, effect, 0.0)
-        k = self.solver.cell_permeability(phi_k)
+        k = self.solver._solution["k"]          # this step's k(phi), already clamped
         mobility = self.settings.mobility_factor * response / (self.density * phi_k)
         slope = -self.solver.storage / T if self._storage_scale else None
         dp = c.solve(phi_k, source=residual / self.solver.cell_volumes,

@@ -67,6 +67,10 @@ RAM = "ram"
 # N log N (69 MB at 1e5, 248 MB at 3e5 cells) and its factorisation as
 # N^1.5: the switch bounds memory (docs/darcy.md).
 _LU_MAX_CELLS = 400000
+#: below this many unknowns a fresh factorisation per call (tens of
+#: microseconds: ``linear_solver="lu"``) beats CG preconditioned with an old
+#: one; couplers with a few hundred pressure cells solve twice per step
+DIRECT_MAX_CELLS = 3000
 
 
 _BLAS_LIMITED = False
@@ -224,8 +228,9 @@ class DarcySolver:
         it triggers.
     initial_pressure : float or array, optional
         p at t = 0 [pressure], used by the first time step when S > 0.
-    linear_solver : {"auto", "direct", "amg", "fipy"}, optional
-        "auto": LU-preconditioned CG up to 4e5 cells, AMG above;
+    linear_solver : {"auto", "direct", "amg", "lu", "fipy"}, optional
+        "auto": LU-preconditioned CG up to 4e5 cells, AMG above; "lu": a
+        fresh sparse factorisation every call (small meshes);
         "fipy": FiPy's terms and default solver (reference, slower).
     rtol : float, optional
         Relative residual of the iterative solve, ||b - A p|| / ||b||.
@@ -247,8 +252,8 @@ class DarcySolver:
         if not callable(self.permeability):
             raise InputError(f"permeability must be a model k(phi), got "
                              f"{self.permeability!r}")
-        if linear_solver not in ("auto", "direct", "amg", "fipy"):
-            raise InputError(f"linear_solver must be auto, direct, amg or "
+        if linear_solver not in ("auto", "direct", "amg", "fipy", "lu"):
+            raise InputError(f"linear_solver must be auto, direct, amg, lu or "
                              f"fipy, got {linear_solver!r}")
         self.linear_solver = linear_solver
         self.rtol = float(rtol)
@@ -720,6 +725,10 @@ class DarcySolver:
         method = self.linear_solver
         if method == "auto":
             method = "direct" if self.n_cells <= _LU_MAX_CELLS else "amg"
+        if method == "lu":
+            lu = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A",
+                           diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+            return lu.solve(rhs)
         pc = self._precond
         if pc is not None and pc["method"] != method:
             pc = None
