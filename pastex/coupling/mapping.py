@@ -218,10 +218,13 @@ class KernelMap:
         # wall mass stays in the domain: scale the kept weights up
         with np.errstate(divide="ignore", invalid="ignore"):
             scale = np.where(w_keep > 0, (w.sum(axis=1) - w_open) / w_keep, 0.0)
-        data = (w * scale[:, None])[keep]
-        rows = slot[keep]
-        cols = np.broadcast_to(np.arange(n)[:, None], keep.shape)[keep]
-        matrix = sp.csr_matrix((data, (rows, cols)), shape=(self.n_cells, n))
+        # one column per particle with a fixed number of entries (zeros where
+        # the kernel left the cells): CSC straight from the arrays, no sort
+        data = np.where(keep, w * scale[:, None], 0.0).ravel()
+        rows = np.where(keep, slot, 0).ravel()
+        m = keep.shape[1] if n else 0
+        matrix = sp.csc_matrix((data, rows, np.arange(0, n * m + 1, max(m, 1))[:n + 1]),
+                               shape=(self.n_cells, n))
         return ParticleWeights(matrix, unmapped=(w_keep <= 0) & (w.sum(axis=1) - w_open > 0))
 
     def check_kernel(self, largest_diameter, key="coupling.kernel_width"):
@@ -241,7 +244,7 @@ class ParticleWeights:
 
     Attributes
     ----------
-    matrix : scipy.sparse.csr_matrix, shape (n_cells, N)
+    matrix : scipy.sparse.csc_matrix, shape (n_cells, N)
     unmapped : bool array (N,)
         Particles whose kernel touched no active cell (lost or behind a ram).
     """
