@@ -411,6 +411,7 @@ class PoreCoupler:
         if self._storage_scale:
             self.solver.storage = self._storage_scale * (1.0 - phi_k)
         p_star, cav = self._solve(phi_k, source, T)
+        t_balance = time.perf_counter()
         balance = self.solver.volume_balance()
         flows = {name: self.solver.boundary_flow(name) * self.depth * T
                  for name in self.boundaries}
@@ -419,9 +420,11 @@ class PoreCoupler:
         if self.moving is not None:
             flows["ram"] = self.solver.boundary_flow("ram") * self.depth * T
         darcy_out = balance["outflow"] * self.depth * T
+        balance_time = time.perf_counter() - t_balance
         applied = p_star
         if self.corrector is not None:
             applied = self._correct(phi_k, active, p_star, p_old, source, T)
+        solve_time = time.perf_counter() - t0 - balance_time
         self._source_prev = np.where(active, source, 0.0)
         if self.settings.cavitation_pressure is not None:
             applied = np.maximum(applied, self.settings.cavitation_pressure)
@@ -433,7 +436,6 @@ class PoreCoupler:
             self._grad_over_phi = np.where(phi[:, None] > 0, grad / np.where(
                 phi > 0, phi, 1.0)[:, None], 0.0)
         force = self._set_forces(a, w1)
-        solve_time = time.perf_counter() - t0
         # in - out - change of pore volume (all [d^3] over the interval)
         pore1 = float((avail1 - vs1)[active].sum())
         pore0 = float((avail0 - vs0)[active].sum())
