@@ -115,14 +115,16 @@ h_max = 0.1
 kind = "force"
 force = 1.0
 [run]
-duration = 6.0
-intervals = 8
+duration = 10.0
+intervals = 10
 field_frames = 1
 compaction_steps = 3000
 [time]
 stokes_max = 0.1
 [coupling]
 enabled = true
+# a drained paste flows at once under the body force (insertions start early)
+permeability_scale = 100.0
 """
 
 

@@ -210,6 +210,7 @@ def test_determinism_same_case_same_summary(tmp_path):
         assert main(["run", str(case), "--out", str(out), "--quiet"]) == 0
         s = json.loads((out / "summary.json").read_text())
         s.pop("wall_time_s")
+        s.pop("production_wall_time_s")   # timings are the only non-deterministic keys
         outs.append(s)
     assert outs[0] == outs[1]
     assert (tmp_path / "out0" / "fields" / "mean.vtu").exists()

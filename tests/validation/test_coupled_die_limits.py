@@ -54,6 +54,6 @@ def test_very_large_permeability_reproduces_the_baseline(tmp_path):
         (m0, b0), (m1, b1) = _band([s[key] for s in base]), _band([s[key] for s in big])
         report[key] = {"uncoupled": [m0, b0], "coupled_large_k": [m1, b1]}
         assert abs(m1 - m0) <= math.hypot(b0, b1), (key, m0, b0, m1, b1)
-    assert max(s["ram_force_pore"] / s["ram_force"] for s in big) < 0.01
+    assert max(abs(s["ram_force_pore"]) / s["ram_force"] for s in big) < 0.01
     root = Path(os.environ.get("PASTEX_VALIDATION_OUT", tmp_path))
     (root / "die_large_k.json").write_text(json.dumps(report, indent=1))
