@@ -208,20 +208,20 @@ class KernelMap:
         slot = self._slots[ix[:, :, None], iy[:, None, :]].reshape(n, -1)
         w = (wx[:, :, None] * wy[:, None, :]).reshape(n, -1)
         if active is not None:
+            # inactive cells count as wall
             active = np.asarray(active, bool)
-            dead = slot >= 0
-            dead[dead] = ~active[slot[dead]]
-            slot = np.where(dead, _WALL, slot)
+            slot = np.where((slot >= 0) & ~active[np.maximum(slot, 0)], _WALL, slot)
         keep = slot >= 0
-        w_keep = np.where(keep, w, 0.0).sum(axis=1)
-        w_open = np.where(slot == _OPEN, w, 0.0).sum(axis=1)
+        w_kept = w * keep
+        w_keep = w_kept.sum(axis=1)
+        w_open = (w * (slot == _OPEN)).sum(axis=1)
         # wall mass stays in the domain: scale the kept weights up
         with np.errstate(divide="ignore", invalid="ignore"):
             scale = np.where(w_keep > 0, (w.sum(axis=1) - w_open) / w_keep, 0.0)
         # one column per particle with a fixed number of entries (zeros where
         # the kernel left the cells): CSC straight from the arrays, no sort
-        data = np.where(keep, w * scale[:, None], 0.0).ravel()
-        rows = np.where(keep, slot, 0).ravel()
+        data = (w_kept * scale[:, None]).ravel()
+        rows = np.maximum(slot, 0).ravel()
         m = keep.shape[1] if n else 0
         matrix = sp.csc_matrix((data, rows, np.arange(0, n * m + 1, max(m, 1))[:n + 1]),
                                shape=(self.n_cells, n))
