@@ -1,7 +1,7 @@
 """Cost of the pore-pressure coupling: coupled against uncoupled small die.
 
-The same ram-extrusion case (W0 = 20 d, W = 12 d, die land 6 d, depth 2 d,
-billet phi_0 = 0.58) is run with ``[coupling] enabled = true`` at the default
+The same ram-extrusion case (``examples/coupled_small_die.toml``: W0 = 20 d,
+W = 12 d, die land 6 d, depth 2 d, billet phi_0 = 0.58) is run with ``[coupling] enabled = true`` at the default
 coupling settings (implicit scheme, interval 20, pressure cells of the
 measurement size 1 d unless ``--cell-size`` is given) and with the coupling
 off, alternately (A B A B ...), each as a ``pastex run`` child process with
@@ -25,44 +25,17 @@ import sys
 import tempfile
 from pathlib import Path
 
-CASE = """scene = "extrusion"
-seed = 3
-[die]
-preset = "small"
-barrel_width = 20.0
-barrel_length = 24.0
-die_width = 12.0
-die_length = 6.0
-depth = 2.0
-[paste]
-fill_fraction = 0.58
-[contact]
-friction = 0.1
-[lubrication]
-viscosity = 0.05
-h_min = 0.02
-h_max = 0.1
-[drive]
-kind = "ram"
-ram_velocity = 0.2
-ram_stroke = {stroke}
-[run]
-intervals = 8
-field_frames = 2
-compaction_steps = 3000
-[time]
-stokes_max = 0.1
-[coupling]
-enabled = {enabled}
-{cell}
-"""
+from pastex.case import derived_case
+
+EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "coupled_small_die.toml"
 
 
 def run_once(enabled: bool, stroke: float, cell_size, workdir: Path, tag: str) -> dict:
     case = workdir / f"{tag}.toml"
-    cell = f"cell_size = {cell_size}" if cell_size else ""
-    case.write_text(CASE.format(stroke=stroke, enabled="true" if enabled else "false",
-                                cell=cell))
+    coupling = {"enabled": enabled}
+    if cell_size:
+        coupling["cell_size"] = cell_size
+    case.write_text(derived_case(EXAMPLE, drive={"ram_stroke": stroke}, coupling=coupling))
     out = workdir / tag
     subprocess.run([sys.executable, "-m", "pastex", "run", str(case), "--out", str(out),
                     "--quiet"], check=True)

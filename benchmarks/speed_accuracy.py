@@ -56,39 +56,7 @@ interval = {interval}
 cell_size = {cell}
 """
 
-DIE = """scene = "extrusion"
-seed = 3
-[die]
-preset = "small"
-barrel_width = 20.0
-barrel_length = 24.0
-die_width = 12.0
-die_length = 6.0
-depth = 2.0
-[paste]
-fill_fraction = 0.58
-[contact]
-friction = 0.1
-[lubrication]
-viscosity = 0.05
-h_min = 0.02
-h_max = 0.1
-[drive]
-kind = "ram"
-ram_velocity = 0.2
-ram_stroke = 1.5
-[run]
-intervals = 8
-field_frames = 1
-compaction_steps = 3000
-[time]
-stokes_max = 0.1
-[coupling]
-enabled = true
-scheme = "{scheme}"
-interval = {interval}
-cell_size = {cell}
-"""
+DIE = ROOT / "examples" / "coupled_small_die.toml"
 
 TERZAGHI_POINTS = [("lagged", 1, 2.0), ("lagged", 2, 2.0), ("lagged", 4, 2.0),
                    ("implicit", 2, 2.0), ("implicit", 5, 2.0), ("implicit", 10, 2.0),
@@ -128,7 +96,10 @@ def terzaghi_point(args):
 
 def die_point(args):
     scheme, interval, cell = args
-    s = _run(DIE.format(scheme=scheme, interval=interval, cell=cell), "die")
+    from pastex.case import derived_case
+
+    s = _run(derived_case(DIE, coupling={"scheme": scheme, "interval": interval,
+                                          "cell_size": cell}), "die")
     p = {"problem": "die", "scheme": scheme, "interval": interval, "cell_size": cell}
     if "failed" in s:
         return {**p, "reason": s["failed"]}

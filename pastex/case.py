@@ -168,6 +168,40 @@ def read_toml(path: str | Path) -> dict:
         raise InputError(f"case file {str(path)!r} is not valid TOML: {exc}") from exc
 
 
+def to_toml(data: dict) -> str:
+    """A case as TOML text: top-level keys first, then one table per section.
+
+    The inverse of :func:`read_toml` for case data (scalars, strings, lists
+    and one level of tables), for scripts that derive cases from a file.
+    """
+    import json
+
+    def value(v):
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        return json.dumps(v)
+
+    lines = [f"{k} = {value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for name, table in data.items():
+        if isinstance(table, dict):
+            lines += ["", f"[{name}]"] + [f"{k} = {value(v)}" for k, v in table.items()]
+    return "\n".join(lines) + "\n"
+
+
+def derived_case(path, **tables) -> str:
+    """TOML text of the case file ``path`` with keys replaced per table.
+
+    ``derived_case("examples/x.toml", drive={"kind": "force"}, seed=2)``.
+    """
+    data = read_toml(path)
+    for name, update in tables.items():
+        if isinstance(update, dict):
+            data.setdefault(name, {}).update(update)
+        else:
+            data[name] = update
+    return to_toml(data)
+
+
 def to_dict(obj) -> dict:
     """Case dataclass -> plain dict (tuples become lists), for summary.json."""
     def conv(v):
@@ -221,5 +255,5 @@ def _doc_row(name: str, f) -> str:
     return f"| `{name}` | {m.get('unit', '')} | `{default}` | {allowed} | {m.get('doc', '')} |"
 
 
-__all__ = ["param", "build_case", "build_section", "read_toml", "to_dict", "document",
-           "dataclass"]
+__all__ = ["param", "build_case", "build_section", "read_toml", "to_toml", "derived_case",
+           "to_dict", "document", "dataclass"]

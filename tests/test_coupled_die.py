@@ -2,45 +2,18 @@
 
 import csv
 import json
+from pathlib import Path
 
 import meshio
 import numpy as np
 import pytest
 
+from pastex.case import derived_case
 from pastex.cli import main
 
-CASE = """scene = "extrusion"
-seed = 2
-[die]
-preset = "small"
-barrel_width = 20.0
-barrel_length = 24.0
-die_width = 12.0
-die_length = 6.0
-depth = 2.0
-[paste]
-fill_fraction = 0.58
-[contact]
-friction = 0.1
-[lubrication]
-viscosity = 0.05
-h_min = 0.02
-h_max = 0.1
-[drive]
-kind = "ram"
-ram_velocity = 0.2
-ram_stroke = 2.5
-[run]
-intervals = 8
-field_frames = 2
-compaction_steps = 3000
-[time]
-stokes_max = 0.1
-[coupling]
-enabled = true
-interval = 10
-cell_size = 2.0
-"""
+EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "coupled_small_die.toml"
+CASE = derived_case(EXAMPLE, seed=2, drive={"ram_stroke": 2.5}, run={"field_frames": 2},
+                    coupling={"interval": 10})
 
 
 @pytest.fixture(scope="module")
@@ -94,38 +67,10 @@ def test_plot_draws_pore_pressure_and_ram_parts(coupled, tmp_path):
     assert {"pore_pressure.png", "volume_fraction.png", "ram.png"} <= names
 
 
-FORCE_CASE = """scene = "extrusion"
-seed = 4
-[die]
-preset = "small"
-barrel_width = 20.0
-barrel_length = 24.0
-die_width = 12.0
-die_length = 6.0
-depth = 2.0
-[paste]
-fill_fraction = 0.58
-[contact]
-friction = 0.1
-[lubrication]
-viscosity = 0.05
-h_min = 0.02
-h_max = 0.1
-[drive]
-kind = "force"
-force = 1.0
-[run]
-duration = 10.0
-intervals = 10
-field_frames = 1
-compaction_steps = 3000
-[time]
-stokes_max = 0.1
-[coupling]
-enabled = true
 # a drained paste flows at once under the body force (insertions start early)
-permeability_scale = 100.0
-"""
+FORCE_CASE = derived_case(EXAMPLE, seed=4, drive={"kind": "force", "force": 1.0},
+                          run={"duration": 10.0, "intervals": 10, "field_frames": 1},
+                          coupling={"permeability_scale": 100.0})
 
 
 def test_force_drive_brings_fluid_with_the_inserted_paste(tmp_path):
