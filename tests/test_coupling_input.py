@@ -41,3 +41,22 @@ def test_coupling_on_a_scene_without_mesh(tmp_path, capsys):
     assert main(["run", str(case), "--out", str(tmp_path / "out"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "[coupling]" in err and "no fluid mesh" in err and "extrusion" in err
+
+
+def test_advise_warns_when_lagged_is_beyond_its_limit(tmp_path, capsys):
+    import json as _json
+    from pathlib import Path
+
+    from pastex.case import derived_case
+
+    example = Path(__file__).resolve().parent.parent / "examples" / "coupled_small_die.toml"
+    for scheme, interval, warned in (("lagged", 20, True), ("lagged", 10, False),
+                                     ("implicit", 20, False)):
+        case = tmp_path / f"{scheme}{interval}.toml"
+        case.write_text(derived_case(example, coupling={"scheme": scheme,
+                                                         "interval": interval}))
+        assert main(["advise", str(case), "--json"]) == 0
+        advice = _json.loads(capsys.readouterr().out)
+        # measured on this die (benchmarks/RESULTS.md): lagged stable at 10, not at 20
+        assert 10 < advice["lagged_interval_limit"] < 20
+        assert ("stability limit" in advice["warnings"]) is warned

@@ -52,7 +52,8 @@ from pastex.errors import InputError, RunFailed
 from pastex.solvers.darcy import DarcySolver, FixedPressure, NoFlux
 from pastex.solvers.permeability import ConstantPermeability, KozenyCarman
 
-__all__ = ["PoreCoupler", "NullCoupler", "MovingBoundary", "sauter_diameter"]
+__all__ = ["PoreCoupler", "NullCoupler", "MovingBoundary", "sauter_diameter",
+           "lagged_interval_limit"]
 
 FIX_ID = "pastex_pore"
 #: volume fractions are clamped into this range before k(phi) (empty cells)
@@ -91,6 +92,18 @@ def permeability_model(settings, sauter: float):
     else:
         base = KozenyCarman(sauter)
     return ScaledPermeability(base, settings.permeability_scale)
+
+
+def lagged_interval_limit(settings, *, density, volume_fraction, viscosity, dt,
+                          sauter) -> float:
+    """Largest coupling interval N at which ``lagged`` stays stable [DEM steps].
+
+    The particles' drainage relaxation time over the step, N dt < 2 rho_p
+    phi k / mu (docs/coupling.md; the stability map follows it), with k from
+    the case's permeability model at ``volume_fraction``.
+    """
+    k = float(permeability_model(settings, sauter)(np.array([volume_fraction]))[0])
+    return 2.0 * density * volume_fraction * k / (viscosity * dt)
 
 
 class MovingBoundary:

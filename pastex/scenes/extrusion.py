@@ -261,7 +261,33 @@ def advise(case: ExtrusionCase) -> dict:
     n = (g.barrel_length * g.barrel_width + g.die_length * g.die_width) * g.depth \
         * 0.55 / _mean_particle_volume(case.paste)
     steps = run_duration(case) / plan.dt
+    warnings = list(plan.warnings)
+    coupling = {"coupling": case.coupling.enabled}
+    if case.coupling.enabled:
+        from pastex.coupling.coupler import lagged_interval_limit, sauter_diameter
+        from pastex.engine.packing import bidisperse_counts
+
+        cpl = case.coupling
+        counts = bidisperse_counts(10000, case.paste.diameters, case.paste.small_share,
+                                   case.paste.basis)
+        # the paste compacts at the die entry: judge at phi_0 + 0.04 (k is
+        # ~2/3 of its billet value there); the test die's lagged runs are
+        # stable at N = 10 and not at N = 20 against this estimate of 16
+        phi = min(case.paste.fill_fraction + 0.04, RANDOM_CLOSE_PACKING)
+        limit = lagged_interval_limit(cpl, density=plan.density, volume_fraction=phi,
+                                      viscosity=case.lubrication.viscosity, dt=plan.dt,
+                                      sauter=sauter_diameter(case.paste.diameters, counts))
+        coupling.update(coupling_scheme=cpl.scheme, coupling_interval=cpl.interval,
+                        pressure_cell_size=cpl.resolved_cell_size(case.die.cell_size),
+                        lagged_interval_limit=limit)
+        if cpl.scheme == "lagged" and cpl.interval > limit:
+            warnings.append(f"coupling.interval = {cpl.interval} is above the lagged scheme's "
+                            f"stability limit (~{limit:.3g} steps, N dt < 2 rho_p phi k/mu at "
+                            f"phi = {phi:.2f}; "
+                            "docs/coupling.md): use coupling.scheme = 'implicit' or a shorter "
+                            "interval")
     return {
+        **coupling,
         "scene": "extrusion", "drive": case.drive.kind,
         "characteristic_rate": characteristic_rate(case),
         "stokes_number": plan.stokes_number, "reduced_shear_rate": plan.reduced_shear_rate,
@@ -269,7 +295,7 @@ def advise(case: ExtrusionCase) -> dict:
         "dt_contact": plan.dt_contact, "dt_lubrication": plan.dt_lubrication,
         "duration": run_duration(case), "steps": steps, "particles_estimate": n,
         "particle_steps": steps * n, "estimated_wall_time_s": steps * n / _SPEED_ESTIMATE,
-        "warnings": "; ".join(plan.warnings) or "none",
+        "warnings": "; ".join(warnings) or "none",
     }
 
 
