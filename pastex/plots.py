@@ -330,8 +330,7 @@ def consolidation_plot(ts: dict, summary: dict, path) -> Path:
     if "c_v" in summary:
         tv = summary["c_v"] * t / height ** 2
         grid = np.logspace(-3, np.log10(max(tv.max(), 1e-2)), 200)
-        modulus = summary["c_v"] * summary["viscosity"] / summary["permeability_effective"]
-        u = settle * modulus / (load * height)
+        u = settle / summary["settlement_final"]
         a1.semilogx(grid, [terzaghi_degree(x) for x in grid], "k-", lw=1, label="Terzaghi series")
         a1.semilogx(tv, u, "o", ms=3, color="C0", label="DEM + Darcy")
         a1.set_ylabel("degree of consolidation U = settlement / final [-]")

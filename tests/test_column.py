@@ -13,7 +13,7 @@ def consolidation(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("column")
     # the lagged scheme at N = 2 (implicit: same result here); the skeleton
     # relaxes in ~0.05 of the consolidation time (docs/validation.md)
-    return drained_then_coupled(tmp, 8.0, 4.0, 12.0, 25.0, 50, scheme="lagged", interval=2)
+    return drained_then_coupled(tmp, 8.0, 4.0, 12.0, 36.0, 72, scheme="lagged", interval=2)
 
 
 def _relaxation_time(run_dir):
@@ -33,12 +33,14 @@ def test_drained_layer_is_elastic_and_fast(consolidation):
 
 def test_settlement_and_pore_pressure_follow_terzaghi(consolidation):
     *_, coupled = consolidation
-    assert coupled["time_factor_end"] > 1.2
-    # CI-sized bounds (the goals, 5%, 10%, 3%, are the validation
-    # test's); measured here: T90 -7%, T50 -11%, settlement 0.029, p 0.16
-    assert abs(coupled["T90_error"]) < 0.10, coupled["T90_error"]
-    assert abs(coupled["T50_error"]) < 0.15, coupled["T50_error"]
-    assert coupled["settlement_error_max"] < 0.04
+    assert coupled["time_factor_end"] > 2.0
+    assert coupled["settlement_normalisation"] == "measured final"
+    # the goals for T90, T50 and settlement; measured here: T90 -1.3%,
+    # T50 -8.1%, settlement 0.022. The pore pressure misses its goal (5% after
+    # T_v 0.01): 0.29 from the overshoot after the step, 0.16 after T_v 0.1
+    assert abs(coupled["T90_error"]) < 0.05, coupled["T90_error"]
+    assert abs(coupled["T50_error"]) < 0.10, coupled["T50_error"]
+    assert coupled["settlement_error_max"] < 0.03
     assert coupled["pore_pressure_deviation_after_0.1"] < 0.20
 
 

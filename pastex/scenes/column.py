@@ -406,10 +406,11 @@ class ColumnSimulation:
 def terzaghi_comparison(rows, height, permeability, modulus, viscosity, load) -> dict:
     """A consolidation run against Terzaghi's series (DESIGN section 5, item 3).
 
-    Settlement is normalised by its final value load H / E_oed (the drained
-    run's, on the same packing and load step); T_v = c_v t / H^2 with
-    c_v = k E_oed / mu; the mid-height pore pressure against the series at
-    z = H/2.
+    Settlement is normalised by its measured final value: the run's last
+    settlement when it reached T_v >= 2 (U = 0.9993), else load H / E_oed
+    (the drained run's, on the same packing and load step);
+    T_v = c_v t / H^2 with c_v = k E_oed / mu; the mid-height pore pressure
+    against the series at z = H/2.
 
     Returns
     -------
@@ -426,7 +427,9 @@ def terzaghi_comparison(rows, height, permeability, modulus, viscosity, load) ->
     p_mid = np.array([r["mid_pore_pressure"] for r in rows])
     c_v = permeability * modulus / viscosity
     tv = c_v * t / height ** 2
-    u = settle / (load * height / modulus)
+    reached = tv[-1] >= 2.0
+    final = settle[-1] if reached else load * height / modulus
+    u = settle / final
     u_exact = np.array([terzaghi_degree(x) for x in tv])
     p_exact = np.array([float(terzaghi_pressure(0.5, x, load)) for x in tv])
 
@@ -449,7 +452,9 @@ def terzaghi_comparison(rows, height, permeability, modulus, viscosity, load) ->
             "pore_pressure_deviation_after_0.1": float(
                 np.abs(p_mid - p_exact)[tv > 0.1].max() / load) if np.any(tv > 0.1)
             else math.nan,
-            "time_factor_end": float(tv[-1])}
+            "time_factor_end": float(tv[-1]),
+            "settlement_final": float(final),
+            "settlement_normalisation": "measured final" if reached else "drained E_oed"}
 
 
 def run(case: ColumnCase, out_dir: Path, quiet: bool = False) -> dict:
