@@ -626,17 +626,8 @@ class DarcySolver:
 
         act = self.active
         fix, flx = self._fixed_faces, self._flux_faces
-        drained_ram = self._ram_kind == _FIXED and len(self._ram_faces) > 0
-        if not (len(fix) or drained_ram or transient
-                or np.any(sp_[act] < 0)):
-            named = [n for n, c in self.boundaries.items()
-                     if isinstance(c, FixedPressure)]
-            raise InputError(
-                "no active FixedPressure boundary ("
-                + (", ".join(named) if named else "none given")
-                + "), no storage and no source_slope: the pressure is "
-                "defined only up to a constant; fix the pressure on the die "
-                "exit")
+        # every connected piece needs a fixed pressure (the whole domain
+        # without one is the case of a single piece)
         self._check_anchored(transient, sp_)
         # Overflow (absurd k/mu) shows up as non-finite entries, caught below.
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
@@ -1101,16 +1092,32 @@ class DarcySolver:
         float
             Outward flow (negative for an inlet).
         """
+        return self.boundary_flows([name])[name]
+
+    def boundary_flows(self, names):
+        """:meth:`boundary_flow` of several boundaries from one face-flux evaluation.
+
+        Returns
+        -------
+        dict of str -> float
+            Outward flow [length^3/time] per name.
+        """
         sol = self._need_solution()
-        if name == RAM:
-            return float(self._ram_outflow(sol).sum())
-        if name not in self.boundary_faces:
-            raise InputError(f"boundary {name!r} not found in mesh; named "
-                             f"boundaries: "
-                             f"{', '.join(sorted(self.boundary_faces))}")
-        faces = self.boundary_faces[name]
-        faces = faces[self.active[self._c1[faces]]]
-        return float(self.face_flux()[faces].sum())
+        flow = None
+        out = {}
+        for name in names:
+            if name == RAM:
+                out[name] = float(self._ram_outflow(sol).sum())
+                continue
+            if name not in self.boundary_faces:
+                raise InputError(f"boundary {name!r} not found in mesh; named "
+                                 f"boundaries: "
+                                 f"{', '.join(sorted(self.boundary_faces))}")
+            if flow is None:
+                flow = self.face_flux()
+            faces = self.boundary_faces[name]
+            out[name] = float(flow[faces[self.active[self._c1[faces]]]].sum())
+        return out
 
     def volume_balance(self):
         """Terms of the fluid volume balance of the last solve.
