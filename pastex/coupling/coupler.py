@@ -53,7 +53,7 @@ from pastex.solvers.darcy import DarcySolver, FixedPressure, NoFlux
 from pastex.solvers.permeability import ConstantPermeability, KozenyCarman
 
 __all__ = ["PoreCoupler", "NullCoupler", "MovingBoundary", "sauter_diameter",
-           "lagged_interval_limit"]
+           "paste_sauter_diameter", "lagged_interval_limit", "interval_totals"]
 
 FIX_ID = "pastex_pore"
 #: volume fractions are clamped into this range before k(phi) (empty cells)
@@ -65,6 +65,40 @@ def sauter_diameter(diameters, counts) -> float:
     d = np.asarray(diameters, float)
     n = np.asarray(counts, float)
     return float((n * d ** 3).sum() / (n * d ** 2).sum())
+
+
+def paste_sauter_diameter(diameters, small_share, basis) -> float:
+    """Sauter diameter [length] of a bidisperse paste section (share by number or volume)."""
+    from pastex.engine.packing import bidisperse_counts
+
+    return sauter_diameter(diameters, bidisperse_counts(10000, diameters, small_share, basis))
+
+
+def interval_totals(rows: list[dict]) -> dict:
+    """Coupling diagnostics of the coupling steps within one time-series interval.
+
+    Volumes through boundaries and balance errors are summed over the steps,
+    maxima taken, states (solid volume, drag, cumulative error) from the last.
+    """
+    if not rows:
+        return {}
+    out = {}
+    for key in rows[-1]:
+        if key in ("time", "step"):
+            continue
+        vals = [r[key] for r in rows]
+        if key.startswith(("fluid_out", "fluid_injected", "cavitated", "balance_error",
+                           "solver_")) and key != "balance_error_relative":
+            out[f"pore_{key}"] = float(np.sum(vals))
+        elif key.startswith("max_") or key == "balance_error_relative":
+            out[f"pore_{key}"] = float(np.max(np.abs(vals)))
+        elif key == "pore_pressure_min":
+            out[key] = float(np.min(vals))
+        elif key == "pore_pressure_max":
+            out[key] = float(np.max(vals))
+        else:
+            out[f"pore_{key}" if not key.startswith("pore") else key] = float(vals[-1])
+    return out
 
 
 class ScaledPermeability:
@@ -135,10 +169,10 @@ class NullCoupler:
     """The uncoupled baseline: :meth:`advance` runs LAMMPS, nothing else."""
 
     enabled = False
-    rows: list = []
 
     def __init__(self, engine):
         self.engine = engine
+        self.rows: list[dict] = []
 
     def advance(self, steps: int) -> None:
         """Run ``steps`` DEM steps."""
@@ -246,6 +280,8 @@ class PoreCoupler:
         self._prev = None              # ids, x, volume, boundary position of the last step
         self._inserted: set[int] = set()
         self._last_active, self._last_vs = None, None
+        self._source_prev = None       # implicit scheme: last step's source ...
+        self._effect_prev = None       # ... and the effect of its correction
         self._grad_over_phi = np.zeros((self.map.n_cells, 2))
         self._applied = np.zeros(self.map.n_cells)
         self._phi = np.zeros(self.map.n_cells)
@@ -426,12 +462,11 @@ class PoreCoupler:
         p_star, cav = self._solve(phi_k, source, T)
         t_balance = time.perf_counter()
         balance = self.solver.volume_balance()
-        flows = {name: self.solver.boundary_flow(name) * self.depth * T
-                 for name in self.boundaries}
+        names = list(self.boundaries) + (["ram"] if self.moving is not None else [])
+        flows = {name: q * self.depth * T
+                 for name, q in self.solver.boundary_flows(names).items()}
         for name in self.open_boundaries:       # fluid leaving with the paste too
             flows[name] = flows.get(name, 0.0) + adv_by_open[name] * T
-        if self.moving is not None:
-            flows["ram"] = self.solver.boundary_flow("ram") * self.depth * T
         darcy_out = balance["outflow"] * self.depth * T
         balance_time = time.perf_counter() - t_balance
         applied = p_star
@@ -525,7 +560,7 @@ class PoreCoupler:
             if not low.any():
                 break
             pinned |= low
-            k = self.solver.cell_permeability(phi_k)
+            k = self.solver._solution["k"]      # k(phi) of the first solve
             h2 = self.map.areas.min()
             penalty = 1e8 * k.max() / (self.mu * h2)
             slope = np.where(pinned, -penalty, 0.0)
@@ -553,16 +588,15 @@ class PoreCoupler:
         inertia makes the correction overshoot, growing by sqrt(2) a step).
         """
         c = self.corrector
-        c.set_active(active, ram=None if self.moving is None else (
-            FixedPressure(0.0) if self.moving.drained else NoFlux()))
+        c.set_active(active, ram=None if self.moving is None else self.moving.condition())
         p_old = np.where(active, p_old, 0.0)
-        prev = getattr(self, "_source_prev", None)
+        prev = self._source_prev
         lag, response = self._response(T)
         predicted = source if prev is None else source + lag * (source - prev)
         residual = self.solver._matrix @ (p_star - p_old) + \
             self.solver.cell_volumes * np.where(active, predicted - source, 0.0)
-        effect = getattr(self, "_effect_prev", None)
-        if effect is not None and prev is not None and len(effect) == len(residual):
+        effect = self._effect_prev
+        if effect is not None and prev is not None:
             # the last correction acted for one interval only: half of its
             # velocity change is not in s_n yet (a_n T = du + dg_n T/(2 rho))
             residual = residual - 0.5 * lag * np.where(active, effect, 0.0)
@@ -608,15 +642,10 @@ class PoreCoupler:
 
     def ram_pore_force(self) -> float:
         """Pore-pressure force on the ram or piston face [force] (0 if drained)."""
-        if self.moving is None or self.moving.drained:
+        if (self.moving is None or self.moving.drained or len(self.solver._ram_faces) == 0
+                or self.solver._solution is None):      # nothing solved yet: p = 0
             return 0.0
-        p = self._applied
-        faces = self.solver._ram_faces
-        if len(faces) == 0:
-            return 0.0
-        cells = self.solver._ram_cell
-        a = self.solver.face_areas[faces]
-        return float((p[cells] * a).sum() / a.sum() * self.moving.area)
+        return self.solver.boundary_pressure("ram") * self.moving.area
 
     def extruded_fraction(self, name="outlet") -> float:
         """Accumulated solid / (solid + fluid) volume through an open boundary [-]."""

@@ -281,8 +281,8 @@ class ColumnSimulation:
 
     # -- coupling -----------------------------------------------------------
     def _coupler(self, face):
-        from pastex.coupling.coupler import MovingBoundary, NullCoupler, PoreCoupler, sauter_diameter
-        from pastex.engine.packing import bidisperse_counts
+        from pastex.coupling.coupler import (MovingBoundary, NullCoupler, PoreCoupler,
+                                             paste_sauter_diameter)
         from pastex.geometries.die_mesh import rectangle_mesh
 
         case, c = self.case, self.case.column
@@ -294,12 +294,12 @@ class ColumnSimulation:
         ny = int(math.ceil((face + 0.5 * h) / h))
         mesh = rectangle_mesh(c.width, ny * h, nx, ny)
         p = case.paste
-        counts = bidisperse_counts(10000, p.diameters, p.small_share, p.basis)
         piston = MovingBoundary(1, -1, self.piston_face, drained=True, area=self.area)
         return PoreCoupler(
             self.eng, mesh, cpl, viscosity=case.lubrication.viscosity, density=p.density,
             dt=self.dt, depth=c.depth, kernel_width=cpl.resolved_kernel_width(
-                COLUMN_CELL, p.diameters[1]), sauter=sauter_diameter(p.diameters, counts),
+                COLUMN_CELL, p.diameters[1]),
+            sauter=paste_sauter_diameter(p.diameters, p.small_share, p.basis),
             boundaries={}, periodic_x=True, moving=piston, damping_time=self.damping_time)
 
     def mid_pressure(self, coupler, face) -> float:
@@ -312,8 +312,8 @@ class ColumnSimulation:
 
     # -- the run ------------------------------------------------------------
     def execute(self) -> dict:
+        from pastex.coupling.coupler import interval_totals
         from pastex.output import Progress, write_csv, write_json
-        from pastex.scenes.extrusion import coupling_totals
 
         t0 = time.perf_counter()
         case, c = self.case, self.case.column
@@ -347,7 +347,7 @@ class ColumnSimulation:
                    "volume_fraction": self.solid_volume / (face * self.area),
                    "mid_pore_pressure": self.mid_pressure(coupler, face)}
             if coupler.enabled:
-                row.update(coupling_totals(coupler.rows[n_coupled:]))
+                row.update(interval_totals(coupler.rows[n_coupled:]))
                 n_coupled = len(coupler.rows)
             rows.append(row)
             prog.update(k + 1, f"settlement {row['settlement']:.3g}")
@@ -365,16 +365,14 @@ class ColumnSimulation:
         return summary
 
     def _summary(self, rows, face0) -> dict:
-        from pastex.coupling.coupler import permeability_model, sauter_diameter
-        from pastex.engine.packing import bidisperse_counts
+        from pastex.coupling.coupler import paste_sauter_diameter, permeability_model
 
         case, c = self.case, self.case.column
         final = rows[-1]["settlement"]
         phi = rows[-1]["volume_fraction"]
         p = case.paste
-        counts = bidisperse_counts(10000, p.diameters, p.small_share, p.basis)
-        k = float(permeability_model(case.coupling, sauter_diameter(p.diameters, counts))(
-            np.array([phi]))[0])
+        sauter = paste_sauter_diameter(p.diameters, p.small_share, p.basis)
+        k = float(permeability_model(case.coupling, sauter)(np.array([phi]))[0])
         e_oed = c.load * face0 / final if final > 0 else math.nan
         out = {"scene": "column", "title": case.title, "layer_height": face0,
                "load": c.load, "preload": c.preload, "final_settlement": final,

@@ -264,19 +264,18 @@ def advise(case: ExtrusionCase) -> dict:
     warnings = list(plan.warnings)
     coupling = {"coupling": case.coupling.enabled}
     if case.coupling.enabled:
-        from pastex.coupling.coupler import lagged_interval_limit, sauter_diameter
-        from pastex.engine.packing import bidisperse_counts
+        from pastex.coupling.coupler import lagged_interval_limit, paste_sauter_diameter
 
         cpl = case.coupling
-        counts = bidisperse_counts(10000, case.paste.diameters, case.paste.small_share,
-                                   case.paste.basis)
         # the paste compacts at the die entry: judge at phi_0 + 0.04 (k is
         # ~2/3 of its billet value there); the test die's lagged runs are
         # stable at N = 10 and not at N = 20 against this estimate of 16
         phi = min(case.paste.fill_fraction + 0.04, RANDOM_CLOSE_PACKING)
         limit = lagged_interval_limit(cpl, density=plan.density, volume_fraction=phi,
                                       viscosity=case.lubrication.viscosity, dt=plan.dt,
-                                      sauter=sauter_diameter(case.paste.diameters, counts))
+                                      sauter=paste_sauter_diameter(case.paste.diameters,
+                                                                   case.paste.small_share,
+                                                                   case.paste.basis))
         coupling.update(coupling_scheme=cpl.scheme, coupling_interval=cpl.interval,
                         pressure_cell_size=cpl.resolved_cell_size(case.die.cell_size),
                         lagged_interval_limit=limit)
@@ -622,8 +621,8 @@ class ExtrusionRun:
 
     def _coupler(self):
         """The pore-pressure coupler (or the uncoupled baseline's stand-in)."""
-        from pastex.coupling.coupler import MovingBoundary, NullCoupler, PoreCoupler, sauter_diameter
-        from pastex.engine.packing import bidisperse_counts
+        from pastex.coupling.coupler import (MovingBoundary, NullCoupler, PoreCoupler,
+                                             paste_sauter_diameter)
         from pastex.solvers.darcy import FixedPressure
 
         case, g = self.case, self.geom
@@ -632,7 +631,6 @@ class ExtrusionRun:
             return NullCoupler(self.eng)
         h = cpl.resolved_cell_size(case.die.cell_size)
         width = cpl.resolved_kernel_width(case.die.cell_size, self.diam[1])
-        counts = bidisperse_counts(10000, self.diam, case.paste.small_share, case.paste.basis)
         if case.drive.kind == "ram":
             v = case.drive.ram_velocity
             x0 = self.x_back
@@ -645,7 +643,8 @@ class ExtrusionRun:
         return PoreCoupler(
             self.eng, g.fluid_mesh(h), cpl, viscosity=case.lubrication.viscosity,
             density=self.plan.density, dt=self.plan.dt, depth=g.depth, kernel_width=width,
-            sauter=sauter_diameter(self.diam, counts), boundaries={"outlet": FixedPressure(0.0)},
+            sauter=paste_sauter_diameter(self.diam, case.paste.small_share, case.paste.basis),
+            boundaries={"outlet": FixedPressure(0.0)},
             open_boundaries=("outlet",), open_region=lambda x, y: x > g.x_exit, moving=moving,
             inserted_fraction=case.paste.fill_fraction if case.drive.kind == "force" else None)
 
@@ -816,6 +815,7 @@ class ExtrusionRun:
 
     # -- main loop ------------------------------------------------------------
     def execute(self) -> dict:
+        from pastex.coupling.coupler import interval_totals
         from pastex.output import Progress, write_csv, write_json
 
         t0 = time.perf_counter()
@@ -889,7 +889,7 @@ class ExtrusionRun:
                            ram_force_particle=contact, ram_force_pore=pore,
                            ram_pressure=ram_force / ram_area)
             if self.coupler.enabled:
-                row.update(coupling_totals(self.coupler.rows[n_coupled:]))
+                row.update(interval_totals(self.coupler.rows[n_coupled:]))
                 n_coupled = len(self.coupler.rows)
             row.update(self.velocities(f, x_start))
             row.update(self.pressure_drops(f, x_start))
@@ -1009,33 +1009,6 @@ class ExtrusionRun:
                     "lubrication_velocity": case.lubrication.velocity,
                     "h_min": case.lubrication.h_min})
         return out
-
-
-def coupling_totals(rows: list[dict]) -> dict:
-    """Coupling diagnostics of the coupling steps within one time-series interval.
-
-    Volumes through boundaries and balance errors are summed over the steps,
-    maxima taken, states (solid volume, drag, cumulative error) from the last.
-    """
-    if not rows:
-        return {}
-    out = {}
-    for key in rows[-1]:
-        if key in ("time", "step"):
-            continue
-        vals = [r[key] for r in rows]
-        if key.startswith(("fluid_out", "fluid_injected", "cavitated", "balance_error",
-                           "solver_")) and key != "balance_error_relative":
-            out[f"pore_{key}"] = float(np.sum(vals))
-        elif key.startswith("max_") or key == "balance_error_relative":
-            out[f"pore_{key}"] = float(np.max(np.abs(vals)))
-        elif key == "pore_pressure_min":
-            out[key] = float(np.min(vals))
-        elif key == "pore_pressure_max":
-            out[key] = float(np.max(vals))
-        else:
-            out[f"pore_{key}" if not key.startswith("pore") else key] = float(vals[-1])
-    return out
 
 
 def _half_drift(x: np.ndarray, blocks: int):
