@@ -8,23 +8,15 @@ the explicit lubrication step (``pastex advise`` prints them).
 
 import json
 import math
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.optimize import curve_fit
 
 from pastex.scenes import load_case, rheometer
+from tests.validation import out_dir
 
 pytestmark = pytest.mark.validation
-
-
-def out_dir(tmp_path, name):
-    root = os.environ.get("PASTEX_VALIDATION_OUT")
-    d = Path(root) / name if root else tmp_path / name
-    d.mkdir(parents=True, exist_ok=True)
-    return d
 
 
 def run_case(tmp_path, name, data):

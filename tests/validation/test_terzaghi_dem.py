@@ -5,21 +5,13 @@ tests/validation/test_terzaghi_dem.py``; results in docs/validation.md.
 """
 
 import json
-import os
-from pathlib import Path
 
 import pytest
 
 from tests.column_cases import drained_then_coupled
+from tests.validation import out_dir
 
 pytestmark = pytest.mark.validation
-
-
-def _out(tmp_path, name):
-    root = os.environ.get("PASTEX_VALIDATION_OUT")
-    path = Path(root) / name if root else tmp_path / name
-    path.mkdir(parents=True, exist_ok=True)
-    return path
 
 
 @pytest.mark.parametrize("scheme, interval, scale", [
@@ -27,7 +19,7 @@ def _out(tmp_path, name):
     ("implicit", 5, 0.25),     # ~0.013: lagged is unstable here at N >= 2
 ])
 def test_dem_terzaghi(tmp_path, scheme, interval, scale):
-    out = _out(tmp_path, f"terzaghi_{scheme}_{interval}")
+    out = out_dir(tmp_path, f"terzaghi_{scheme}_{interval}")
     _, drained, coupled_dir, s = drained_then_coupled(
         out, 8.0, 4.0, 12.0, 40.0 / scale, 80, scheme=scheme, interval=interval,
         permeability_scale=scale)
