@@ -327,3 +327,21 @@ def test_overflow_is_reported_not_returned():
                          boundaries={"right": FixedPressure(1.0)})
     with pytest.raises(RunFailed, match="non-finite"):
         solver.solve(0.5, 1.0)
+
+
+def test_small_mesh_banded_cholesky_matches_sparse_lu():
+    # linear_solver="lu" on a few hundred cells: banded Cholesky in the
+    # reverse Cuthill-McKee order; same pressures as a general sparse LU,
+    # also with a ram deactivating cells and storage
+    banded = die_solver(0.5, linear_solver="lu", storage=1e-3)
+    assert banded._band is not None and banded._band["width"] < banded.n_cells // 4
+    plain = die_solver(0.5, linear_solver="lu", storage=1e-3)
+    plain._band = None
+    x = banded.cell_centers[:, 0]
+    for s in (banded, plain):
+        s.set_active(x > 2.2, ram=NoFlux())
+    phi, source = smooth_fields(banded)
+    for _ in range(2):
+        p1 = banded.solve(phi, source, dt=0.5)
+        p2 = plain.solve(phi, source, dt=0.5)
+        assert np.max(np.abs(p1 - p2)) <= 1e-11 * np.max(np.abs(p2))

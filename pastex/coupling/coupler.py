@@ -77,7 +77,7 @@ def paste_sauter_diameter(diameters, small_share, basis) -> float:
 def interval_totals(rows: list[dict]) -> dict:
     """Coupling diagnostics of the coupling steps within one time-series interval.
 
-    Volumes through boundaries and balance errors are summed over the steps,
+    Volumes through boundaries (fluid and solid) and balance errors are summed over the steps,
     maxima taken, states (solid volume, drag, cumulative error) from the last.
     """
     if not rows:
@@ -88,7 +88,7 @@ def interval_totals(rows: list[dict]) -> dict:
             continue
         vals = [r[key] for r in rows]
         if key.startswith(("fluid_out", "fluid_injected", "cavitated", "balance_error",
-                           "solver_")) and key != "balance_error_relative":
+                           "solver_", "solid_out", "solid_in")) and key != "balance_error_relative":
             out[f"pore_{key}"] = float(np.sum(vals))
         elif key.startswith("max_") or key == "balance_error_relative":
             out[f"pore_{key}"] = float(np.max(np.abs(vals)))
@@ -287,6 +287,8 @@ class PoreCoupler:
         self._phi = np.zeros(self.map.n_cells)
         self._tables()
         self.cumulative_error = 0.0
+        #: mapped solid and available volume per cell at the first coupling step [d^3]
+        self.initial = None
         self.totals = {"fluid_out": 0.0, "fluid_injected": 0.0, "cavitated": 0.0,
                        "solid_out": 0.0}
         #: per open boundary, solid and fluid volume that left through it [d^3]
@@ -414,6 +416,7 @@ class PoreCoupler:
         if prev is None:
             # the first step only records where the particles are
             self._last_active, self._last_vs = active, vs1
+            self.initial = {"solid": vs1.copy(), "available": avail1.copy()}
             self._grad_over_phi[:] = 0.0
             self._set_forces(a, w1)
             return None
@@ -426,11 +429,15 @@ class PoreCoupler:
         self._last_active, self._last_vs = active, vs1
         avail0 = self._available(pos0, active)
         # displacements of the particles present at both ends
-        order = np.argsort(ids0)
-        loc = np.clip(np.searchsorted(ids0[order], a["id"]), 0, max(len(ids0) - 1, 0))
-        found = (ids0[order][loc] == a["id"]) if len(ids0) else np.zeros(len(a["id"]), bool)
-        dx = np.zeros((len(a["id"]), 2))
-        dx[found] = a["x"][found, :2] - x0[order][loc[found], :2]
+        if np.array_equal(ids0, a["id"]):        # no particle came or went
+            found = np.ones(len(ids0), bool)
+            dx = a["x"][:, :2] - x0[:, :2]
+        else:
+            order = np.argsort(ids0)
+            loc = np.clip(np.searchsorted(ids0[order], a["id"]), 0, max(len(ids0) - 1, 0))
+            found = (ids0[order][loc] == a["id"]) if len(ids0) else np.zeros(len(a["id"]), bool)
+            dx = np.zeros((len(a["id"]), 2))
+            dx[found] = a["x"][found, :2] - x0[order][loc[found], :2]
         if self.map.periodic_x:
             period = self.map.x_nodes[-1] - self.map.x_nodes[0]
             dx[:, 0] -= period * np.round(dx[:, 0] / period)
@@ -646,6 +653,13 @@ class PoreCoupler:
                 or self.solver._solution is None):      # nothing solved yet: p = 0
             return 0.0
         return self.solver.boundary_pressure("ram") * self.moving.area
+
+    def initial_volume_fraction(self, cells) -> float:
+        """Mapped volume fraction of a set of cells at the first coupling step [-]."""
+        if self.initial is None:
+            return math.nan
+        avail = float(self.initial["available"][cells].sum())
+        return float(self.initial["solid"][cells].sum()) / avail if avail > 0 else math.nan
 
     def extruded_fraction(self, name="outlet") -> float:
         """Accumulated solid / (solid + fluid) volume through an open boundary [-]."""

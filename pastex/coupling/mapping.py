@@ -117,13 +117,11 @@ def _axis_weights(pos, nodes, half_width):
     first = np.clip(np.searchsorted(nodes, pos - half_width, side="right") - 1, 0, n - 1)
     last = np.clip(np.searchsorted(nodes, pos + half_width, side="right") - 1, 0, n - 1)
     m = int((last - first).max()) + 1 if len(pos) else 1
-    idx = first[:, None] + np.arange(m)
-    inside = idx < n
-    idx = np.minimum(idx, n - 1)
-    lo = (nodes[idx] - pos[:, None]) / half_width
-    hi = (nodes[idx + 1] - pos[:, None]) / half_width
-    w = np.where(inside, hat_cdf(hi) - hat_cdf(lo), 0.0)
-    return first, w
+    # the kernel's cumulative share at the m + 1 nodes bounding the intervals
+    # (a node index past the grid repeats the last node: zero weight there)
+    idx = np.minimum(first[:, None] + np.arange(m + 1), n)
+    cdf = hat_cdf((nodes[idx] - pos[:, None]) * (1.0 / half_width))
+    return first, np.diff(cdf, axis=1)
 
 
 class KernelMap:
@@ -178,6 +176,7 @@ class KernelMap:
             kinds[is_open] = _OPEN
             ext[ghost] = kinds
         self._slots = ext
+        self._slot_cache = None
 
     # ------------------------------------------------------------------
     def weights(self, positions, active=None):
@@ -205,27 +204,37 @@ class KernelMap:
         mx, my = wx.shape[1], wy.shape[1]
         ix = np.minimum(fx[:, None] + np.arange(mx), len(self._ex) - 2)
         iy = np.minimum(fy[:, None] + np.arange(my), len(self._ey) - 2)
-        slot = self._slots[ix[:, :, None], iy[:, None, :]].reshape(n, -1)
+        slot = self._slots_for(active)[ix[:, :, None], iy[:, None, :]].reshape(n, -1)
         w = (wx[:, :, None] * wy[:, None, :]).reshape(n, -1)
-        if active is not None:
-            # inactive cells count as wall
-            active = np.asarray(active, bool)
-            slot = np.where((slot >= 0) & ~active[np.maximum(slot, 0)], _WALL, slot)
         keep = slot >= 0
-        w_kept = w * keep
+        w_kept = np.where(keep, w, 0.0)
         w_keep = w_kept.sum(axis=1)
-        w_open = (w * (slot == _OPEN)).sum(axis=1)
-        # wall mass stays in the domain: scale the kept weights up
+        # wall mass stays in the domain: scale the kept weights up to the
+        # particle's share that has not left through an open boundary
+        w_stay = wx.sum(axis=1) * wy.sum(axis=1) - np.where(slot == _OPEN, w, 0.0).sum(axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
-            scale = np.where(w_keep > 0, (w.sum(axis=1) - w_open) / w_keep, 0.0)
+            scale = np.where(w_keep > 0, w_stay / w_keep, 0.0)
         # one column per particle with a fixed number of entries (zeros where
         # the kernel left the cells): CSC straight from the arrays, no sort
-        data = (w_kept * scale[:, None]).ravel()
+        w_kept *= scale[:, None]
         rows = np.maximum(slot, 0).ravel()
         m = keep.shape[1] if n else 0
-        matrix = sp.csc_matrix((data, rows, np.arange(0, n * m + 1, max(m, 1))[:n + 1]),
+        matrix = sp.csc_matrix((w_kept.ravel(), rows, np.arange(0, n * m + 1, max(m, 1))[:n + 1]),
                                shape=(self.n_cells, n))
-        return ParticleWeights(matrix, unmapped=(w_keep <= 0) & (w.sum(axis=1) - w_open > 0))
+        return ParticleWeights(matrix, unmapped=(w_keep <= 0) & (w_stay > 0))
+
+    def _slots_for(self, active):
+        """The extended grid's slot table with inactive cells as wall (cached per mask)."""
+        if active is None:
+            return self._slots
+        active = np.asarray(active, bool)
+        cached = self._slot_cache
+        if cached is not None and np.array_equal(cached[0], active):
+            return cached[1]
+        s = self._slots
+        table = np.where((s >= 0) & ~active[np.maximum(s, 0)], _WALL, s)
+        self._slot_cache = (active.copy(), table)
+        return table
 
     def check_kernel(self, largest_diameter, key="coupling.kernel_width"):
         """Raise InputError if the kernel is narrower than the largest particle or a cell."""

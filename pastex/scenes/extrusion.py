@@ -991,6 +991,11 @@ class ExtrusionRun:
         p_die = out["pressure_drop_die"]
         out["viscous_number"] = eta * abs(gdot) / p_die if p_die and p_die > 0 else math.nan
         out.update(self.coupler.summary())
+        if self.coupler.enabled:
+            # the billet as the coupling maps it (barrel cells), the reference
+            # for extrudate_volume_fraction_outlet
+            barrel = self.coupler.map.centers[:, 0] < g.x_entry
+            out["billet_volume_fraction_mapped"] = self.coupler.initial_volume_fraction(barrel)
         if case.drive.kind == "ram":
             out["ram_pressure"] = float(np.mean([r["ram_pressure"] for r in win]))
             out["ram_force"] = float(np.mean([r["ram_force"] for r in win]))

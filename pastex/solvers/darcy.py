@@ -71,6 +71,9 @@ _LU_MAX_CELLS = 400000
 #: microseconds: ``linear_solver="lu"``) beats CG preconditioned with an old
 #: one; couplers with a few hundred pressure cells solve twice per step
 DIRECT_MAX_CELLS = 3000
+#: ``linear_solver="lu"`` uses a banded Cholesky factorisation while
+#: n (bandwidth + 1)^2 stays below this (a few milliseconds at most)
+_BANDED_MAX_WORK = 4.0e6
 
 
 _BLAS_LIMITED = False
@@ -337,6 +340,7 @@ class DarcySolver:
         self._indptr = order.indptr.copy()
         if len(self._perm) != len(rows):
             raise InputError("mesh has two faces between the same two cells")
+        self._band = self._band_layout(order)
 
         self._tree = None
         self._loc = None
@@ -350,6 +354,7 @@ class DarcySolver:
     # ------------------------------------------------------------------ setup
     def _setup_boundaries(self, boundaries):
         """Per-exterior-face condition kind and values."""
+        self._anchored_ok = False
         names = sorted(self.boundary_faces)
         listing = ", ".join(names) if names else "(none)"
         nf = len(self.face_areas)
@@ -449,6 +454,7 @@ class DarcySolver:
         self._precond = None
         self._solution = None
         self._pieces = None
+        self._anchored_ok = False
         self.pressure = np.where(mask, self.pressure, 0.0)
 
     def set_ram_position(self, x_ram, ram=None):
@@ -544,6 +550,9 @@ class DarcySolver:
         """
         if transient:
             return
+        plain = not np.any(source_slope < 0)
+        if plain and self._anchored_ok:
+            return                  # same active region, checked already
         count, label = self._components()
         anchored = np.zeros(count, bool)
         anchored[label[self._c1[self._fixed_faces]]] = True
@@ -562,6 +571,7 @@ class DarcySolver:
                 f"boundary ({', '.join(named) or 'none given'}) and has no storage: its "
                 "pressure is defined only up to a constant. Connect it to the die exit, "
                 "drain it, or deactivate it")
+        self._anchored_ok = plain
 
     def solve(self, volume_fraction, source=0.0, dt=None, source_slope=None,
               permeability=None):
@@ -599,7 +609,6 @@ class DarcySolver:
         RunFailed
             The linear solve did not converge or gave non-finite values.
         """
-        k = self.cell_permeability(volume_fraction)
         if permeability is not None:
             k_given = self._cell_field(permeability, "permeability")
             bad = self.active & ~(np.isfinite(k_given) & (k_given > 0))
@@ -607,6 +616,8 @@ class DarcySolver:
                 raise InputError(f"permeability must be positive and finite on active "
                                  f"cells; {int(bad.sum())} cell(s) are not")
             k = np.where(self.active, k_given, 1.0)
+        else:
+            k = self.cell_permeability(volume_fraction)
         s = self._cell_field(source, "source")
         self._check_finite(s, "source")
         sp_ = (np.zeros(self.n_cells) if source_slope is None
@@ -708,6 +719,47 @@ class DarcySolver:
         return matrix, rhs, {"fi": fi, "t_int": t_int, "t_fix": t_fix,
                              "t_ram": t_ram}
 
+    @staticmethod
+    def _band_layout(pattern):
+        """Where each CSR entry goes in a lower banded store (or None).
+
+        The matrix is symmetric positive definite (two-point fluxes, a fixed
+        pressure or storage in every piece), so a small one is solved by a
+        banded Cholesky factorisation in the reverse Cuthill-McKee order of
+        its fixed pattern: for the few hundred cells of a coupler's mesh
+        that costs tens of microseconds where a general sparse LU costs
+        hundreds. Returns None when the band is too wide for that to pay.
+        """
+        from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+        n = pattern.shape[0]
+        order = np.asarray(reverse_cuthill_mckee(pattern.tocsr(), symmetric_mode=True))
+        rank = np.empty(n, np.int64)
+        rank[order] = np.arange(n)
+        rows = np.repeat(np.arange(n), np.diff(pattern.indptr))
+        r, c = rank[rows], rank[pattern.indices]
+        width = int(np.abs(r - c).max()) if len(r) else 0
+        if n * (width + 1) ** 2 > _BANDED_MAX_WORK:
+            return None
+        lower = r >= c
+        return {"order": order, "width": width, "slots": np.flatnonzero(lower),
+                "at": (r[lower] - c[lower], c[lower])}
+
+    def _solve_banded(self, matrix, rhs):
+        """Banded Cholesky solve (see :meth:`_band_layout`); None if not SPD."""
+        from scipy.linalg import LinAlgError, solveh_banded
+
+        b = self._band
+        ab = np.zeros((b["width"] + 1, self.n_cells))
+        ab[b["at"]] = matrix.data[b["slots"]]
+        try:
+            x = solveh_banded(ab, rhs[b["order"]], lower=True, check_finite=False)
+        except LinAlgError:
+            return None
+        out = np.empty_like(x)
+        out[b["order"]] = x
+        return out
+
     def _solve_linear(self, matrix, rhs):
         """CG preconditioned by an earlier matrix's LU or AMG hierarchy."""
         norm_b = np.linalg.norm(rhs)
@@ -717,6 +769,10 @@ class DarcySolver:
         if method == "auto":
             method = "direct" if self.n_cells <= _LU_MAX_CELLS else "amg"
         if method == "lu":
+            if self._band is not None:
+                x = self._solve_banded(matrix, rhs)
+                if x is not None:
+                    return x
             lu = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A",
                            diag_pivot_thresh=0.0, options={"SymmetricMode": True})
             return lu.solve(rhs)

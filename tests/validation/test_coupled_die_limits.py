@@ -1,9 +1,11 @@
-"""Coupled die limits: very large k reproduces the uncoupled baseline (3 seeds).
+"""Coupled die limits (3 seeds each): very large k reproduces the uncoupled
+baseline; very small k keeps the extrudate's composition equal to the billet's.
 
 ``PASTEX_VALIDATION_OUT=runs/validation python -m pytest -m validation
 tests/validation/test_coupled_die_limits.py``; results in docs/validation.md.
 """
 
+import csv
 import json
 import math
 import os
@@ -12,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pastex.case import derived_case
 from pastex.cli import main
 
 pytestmark = pytest.mark.validation
@@ -57,3 +60,63 @@ def test_very_large_permeability_reproduces_the_baseline(tmp_path):
     assert max(abs(s["ram_force_pore"]) / s["ram_force"] for s in big) < 0.01
     root = Path(os.environ.get("PASTEX_VALIDATION_OUT", tmp_path))
     (root / "die_large_k.json").write_text(json.dumps(report, indent=1))
+
+
+#: the long billet of the small-k limit: W0 24 d, W 12 d, die land 8 d, depth
+#: 2 d; a 72 d stroke extrudes 12 W, of which the first 2 W (the die land's
+#: initial fill, looser than the billet, and the entry transient) are skipped
+LONG_BILLET = {"die": {"barrel_length": 97.0, "die_length": 8.0, "depth": 2.0},
+               "drive": {"ram_velocity": 0.5, "ram_stroke": 72.0},
+               "run": {"intervals": 72, "field_frames": 6},
+               "time": {"stokes_max": 0.3},
+               "coupling": {"enabled": True, "permeability_scale": 0.01}}
+SKIP_W, WINDOW_W = 2.0, 10.0
+
+
+def extrudate_window(run_dir, width, depth, skip, window):
+    """Accumulated solid / (solid + fluid) through the outlet over an extruded-length window.
+
+    Extruded length = extruded volume / (W depth) [d]; the window starts
+    ``skip`` [d] after the start and must be at least ``window`` [d] long.
+    """
+    rows = list(csv.DictReader(open(Path(run_dir) / "coupling.csv")))
+    solid = np.cumsum([float(r["solid_out"]) for r in rows])
+    fluid = np.cumsum([float(r["fluid_out_outlet"]) for r in rows])
+    length = (solid + fluid) / (width * depth)
+    start = int(np.searchsorted(length, skip))
+    if length[-1] - length[start] < window:
+        raise AssertionError(f"only {length[-1] - length[start]:.1f} d extruded after the "
+                             f"first {skip} d (need {window})")
+    ds, df = solid[-1] - solid[start], fluid[-1] - fluid[start]
+    return ds / (ds + df), float(length[-1])
+
+
+def test_very_small_permeability_keeps_the_extrudate_composition(tmp_path):
+    root = Path(os.environ.get("PASTEX_VALIDATION_OUT", tmp_path))
+    width, depth = 12.0, LONG_BILLET["die"]["depth"]
+    report = {"seeds": {}}
+    diffs = []
+    for seed in SEEDS:
+        d = root / f"die_small_k_{seed}"
+        if not (d / "summary.json").is_file():
+            case = root / f"die_small_k_{seed}.toml"
+            case.parent.mkdir(parents=True, exist_ok=True)
+            case.write_text(derived_case(ROOT / "examples" / "coupled_die.toml", seed=seed,
+                                         **LONG_BILLET))
+            assert main(["run", str(case), "--out", str(d), "--quiet", "--overwrite"]) == 0
+        s = json.loads((d / "summary.json").read_text())
+        phi_out, extruded = extrudate_window(d, width, depth, SKIP_W * width, WINDOW_W * width)
+        phi_b = s["billet_volume_fraction_mapped"]
+        diffs.append(phi_out - phi_b)
+        report["seeds"][seed] = {"billet_mapped": phi_b, "extrudate_window": phi_out,
+                                 "extrudate_whole_run": s["extrudate_volume_fraction_outlet"],
+                                 "extruded_length": extruded,
+                                 "fluid_balance_error_max_relative":
+                                     s["fluid_balance_error_max_relative"],
+                                 "ram_force_pore_share": s["ram_force_pore"] / s["ram_force"],
+                                 "wall_time_s": s["wall_time_s"]}
+        assert s["fluid_balance_error_max_relative"] < 1e-6
+    mean, band = _band(diffs)
+    report["difference"] = [mean, band]
+    (root / "die_small_k.json").write_text(json.dumps(report, indent=1))
+    assert abs(mean) <= 0.01, report
