@@ -86,3 +86,30 @@ def test_kernel_narrower_than_particles_is_refused():
     km = KernelMap(rectangle_mesh(10.0, 6.0, 10, 6), 1.0)
     with pytest.raises(InputError, match="kernel_width"):
         km.check_kernel(1.5)
+
+
+@pytest.mark.parametrize("kind", ["die", "periodic", "wide"])
+def test_compiled_kernel_matches_the_numpy_reference(die, kind):
+    # the coupler's weights come from kernel_weights_pastex.cpp; the NumPy
+    # implementation is the reference: same matrix action to round-off,
+    # including particles on nodes, behind the ram, beyond walls and exit
+    rng = np.random.default_rng(7)
+    if kind == "die":
+        g, km = die
+        lo, hi = [g.x_entry - 30.0, -0.5 * g.barrel_width - 1], [g.x_exit + 2.0, 0.5 * g.barrel_width + 1]
+        active = km.centers[:, 0] > g.x_entry - 20.0
+    elif kind == "periodic":
+        km = KernelMap(rectangle_mesh(8.0, 12.0, 4, 6), 4.0, depth=4.0, periodic_x=True)
+        lo, hi, active = [-9.0, -0.5], [17.0, 12.5], km.centers[:, 1] < 9.0
+    else:
+        km = KernelMap(rectangle_mesh(10.0, 6.0, 10, 6), 5.5, depth=1.0,
+                       open_region=lambda x, y: x > 10.0)
+        lo, hi, active = [-1.0, -1.0], [13.0, 7.0], None
+    x = rng.uniform(lo, hi, (3000, 2))
+    x[:100] = np.round(x[:100])                  # on nodes
+    a, b = km.weights(x, active), km.weights(x, active, native=False)
+    v = rng.uniform(0.5, 1.5, len(x))
+    g_cell = rng.normal(size=(km.n_cells, 2))
+    assert np.allclose(a.spread(v), b.spread(v), rtol=0, atol=1e-12)
+    assert np.allclose(a.gather(g_cell), b.gather(g_cell), rtol=0, atol=1e-12)
+    assert np.array_equal(a.unmapped, b.unmapped)

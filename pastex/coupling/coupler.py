@@ -283,6 +283,7 @@ class PoreCoupler:
         self._source_prev = None       # implicit scheme: last step's source ...
         self._effect_prev = None       # ... and the effect of its correction
         self._grad_over_phi = np.zeros((self.map.n_cells, 2))
+        self._atom_cache = None
         self._applied = np.zeros(self.map.n_cells)
         self._phi = np.zeros(self.map.n_cells)
         self._tables()
@@ -370,24 +371,33 @@ class PoreCoupler:
         self._inserted.update(int(i) for i in np.asarray(ids).ravel())
 
     def _particles(self):
-        a = self.engine.atoms("id", "x", "radius", "type")
-        sel = np.isin(a["type"], self.types)
-        a["mask"] = sel
-        for k in ("id", "x", "radius"):
-            a[k] = a[k][sel]
-        a["volume"] = 4.0 / 3.0 * math.pi * a["radius"] ** 3
-        return a
+        """Ids, positions, volumes of the coupled particles, and their mask among all atoms.
+
+        Radii and types are read again only when the atoms (or their local
+        order: LAMMPS sorts them now and then) differ from the last call.
+        """
+        a = self.engine.atoms("id", "x")
+        last = self._atom_cache
+        if last is None or not np.array_equal(last["all_ids"], a["id"]):
+            b = self.engine.atoms("radius", "type")
+            sel = np.isin(b["type"], self.types)
+            last = self._atom_cache = {
+                "all_ids": a["id"], "mask": sel, "id": a["id"][sel],
+                "volume": 4.0 / 3.0 * math.pi * b["radius"][sel] ** 3}
+        sel = last["mask"]
+        return {"mask": sel, "id": last["id"], "x": a["x"][sel], "volume": last["volume"]}
 
     def _zero_forces(self):
         f = self.engine.lmp.numpy.fix_external_get_force(FIX_ID)
         f[:] = 0.0
 
     def _set_forces(self, a, weights):
-        force = np.zeros((len(a["volume"]), 3))
-        force[:, :2] = -a["volume"][:, None] * weights.gather(self._grad_over_phi)
+        """F_i = -V_i sum_c w_ic grad p_c / phi_c into the fix external array; returns F (N, 2)."""
+        force = weights.gather(self._grad_over_phi)
+        force *= -a["volume"][:, None]
         f = self.engine.lmp.numpy.fix_external_get_force(FIX_ID)
         f[:] = 0.0
-        f[a["mask"]] = force
+        f[a["mask"], :2] = force
         return force
 
     # ------------------------------------------------------------ one step

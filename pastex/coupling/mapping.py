@@ -35,6 +35,11 @@ that falls on a ghost is handled by what lies there:
 
 So for each particle ``sum_c w_ic = 1 - (share beyond open boundaries)``,
 and solid volume is conserved by construction.
+
+The weights are computed by a compiled loop over the particles
+(``pastex/engine/plugin/kernel_weights_pastex.cpp``, built with the LAMMPS
+plugin); the NumPy implementation (``weights(..., native=False)``) is its
+reference in the tests.
 """
 
 from __future__ import annotations
@@ -44,11 +49,14 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
-from pastex.errors import InputError
+from pastex.errors import InputError, RunFailed
 
 __all__ = ["KernelMap", "hat_cdf"]
 
 _WALL, _OPEN = -1, -2
+#: a particle is unmapped if more than this share of it neither reached a cell
+#: nor left through an open boundary (round-off below it)
+_LOST = 1e-9
 
 
 def hat_cdf(u):
@@ -124,6 +132,15 @@ def _axis_weights(pos, nodes, half_width):
     return first, np.diff(cdf, axis=1)
 
 
+def _max_touched(nodes, half_width):
+    """Most intervals of ``nodes`` that a support [p - b, p + b] can touch."""
+    n = len(nodes) - 1
+    start = np.arange(n)
+    # worst case for a first interval j: p - b just below its upper node
+    last = np.searchsorted(nodes, nodes[1:] + 2.0 * half_width, side="left") - 1
+    return int(np.max(np.minimum(last, n - 1) - start + 1))
+
+
 class KernelMap:
     """Kernel weights of particles on a tensor-product quad mesh.
 
@@ -177,9 +194,12 @@ class KernelMap:
             ext[ghost] = kinds
         self._slots = ext
         self._slot_cache = None
+        #: entries per particle along x and y: the most intervals a support
+        #: of 2 b can touch (the compiled kernel writes this many per particle)
+        self._m = (_max_touched(self._ex, self.half_width), _max_touched(self._ey, self.half_width))
 
     # ------------------------------------------------------------------
-    def weights(self, positions, active=None):
+    def weights(self, positions, active=None, native=True):
         """Weight matrix W (n_cells, N) of particles at ``positions``.
 
         Parameters
@@ -192,6 +212,9 @@ class KernelMap:
         Returns
         -------
         ParticleWeights
+        native : bool
+            Use the compiled kernel of the pastex plugin (the NumPy one, the
+            reference, otherwise).
         """
         pos = np.asarray(positions, float)
         n = len(pos)
@@ -199,6 +222,9 @@ class KernelMap:
         if self.periodic_x:
             x0, period = self.x_nodes[0], self.x_nodes[-1] - self.x_nodes[0]
             x = x0 + np.mod(x - x0, period)
+        if native and n:
+            return self._weights_native(np.ascontiguousarray(x),
+                                        np.ascontiguousarray(pos[:, 1]), active)
         fx, wx = _axis_weights(x, self._ex, self.half_width)
         fy, wy = _axis_weights(pos[:, 1], self._ey, self.half_width)
         mx, my = wx.shape[1], wy.shape[1]
@@ -221,7 +247,31 @@ class KernelMap:
         m = keep.shape[1] if n else 0
         matrix = sp.csc_matrix((w_kept.ravel(), rows, np.arange(0, n * m + 1, max(m, 1))[:n + 1]),
                                shape=(self.n_cells, n))
-        return ParticleWeights(matrix, unmapped=(w_keep <= 0) & (w_stay > 0))
+        return ParticleWeights(matrix, unmapped=(w_keep <= 0) & (w_stay > _LOST))
+
+    def _weights_native(self, x, y, active):
+        """:meth:`weights` through ``pastex_kernel_weights`` (kernel_weights_pastex.cpp)."""
+        from pastex.engine.plugin import native_library
+
+        n = len(x)
+        mx, my = self._m
+        m = mx * my
+        rows = np.empty(n * m, np.int64)
+        data = np.empty(n * m)
+        kept, stay = np.empty(n), np.empty(n)
+        slots = np.ascontiguousarray(self._slots_for(active), dtype=np.int64)
+        status = native_library().pastex_kernel_weights(
+            n, x, y, self._ex, len(self._ex), self._ey, len(self._ey), slots,
+            self.half_width, mx, my, rows, data, kept, stay)
+        if status == 1:
+            raise InputError(f"kernel_width = {self.kernel_width:g} d spans more than 64 "
+                             "cells: enlarge the cells")
+        if status:
+            raise RunFailed("kernel weights: a particle's kernel reached past the "
+                            f"{mx} x {my} cells sized for it (a bug in pastex; please report)")
+        matrix = sp.csc_matrix((data, rows, np.arange(0, n * m + 1, m)),
+                               shape=(self.n_cells, n))
+        return ParticleWeights(matrix, unmapped=(kept <= 0) & (stay > _LOST))
 
     def _slots_for(self, active):
         """The extended grid's slot table with inactive cells as wall (cached per mask)."""

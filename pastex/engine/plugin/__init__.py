@@ -1,5 +1,6 @@
 """Build and load the pastex LAMMPS plugin (pair style ``lubricate/pastex``
-and compute ``stress/atom/lubricate/pastex``).
+and compute ``stress/atom/lubricate/pastex``), which also carries the C
+entry point of the coupler's kernel weights (:func:`native_library`).
 
 The C++ sources next to this file are compiled on first use with the system
 C++ compiler against the headers shipped in the ``lammps`` wheel and the
@@ -50,7 +51,7 @@ HYDRO_STRESS_COMPUTE = "stress/atom/lubricate/pastex"
 
 #: C++ sources of the plugin, compiled together
 SOURCES = ("pair_lubricate_pastex.cpp", "compute_stress_atom_lubricate_pastex.cpp",
-           "lubricate_pastex_plugin.cpp")
+           "lubricate_pastex_plugin.cpp", "kernel_weights_pastex.cpp")
 #: headers the sources include (part of the cache key)
 HEADERS = ("pair_lubricate_pastex.h", "compute_stress_atom_lubricate_pastex.h")
 
@@ -252,3 +253,27 @@ def load_commands() -> list[str]:
     """
     path = str(ensure_plugin())
     return [f'plugin load "{path}"' if " " in path else f"plugin load {path}"]
+
+
+@functools.cache
+def native_library():
+    """The compiled plugin opened with ctypes, for its plain C entry points.
+
+    ``pastex_kernel_weights`` (``kernel_weights_pastex.cpp``): the particle ->
+    mesh kernel weights of :class:`pastex.coupling.mapping.KernelMap`.
+    """
+    import ctypes
+
+    import numpy as np
+
+    from pastex.engine.lmp import lammps_module
+
+    lammps_module()      # liblammps.so (and the MPI library it needs) first
+    lib = ctypes.CDLL(str(ensure_plugin()))
+    f64 = np.ctypeslib.ndpointer(np.float64, flags="C_CONTIGUOUS")
+    i64 = np.ctypeslib.ndpointer(np.int64, flags="C_CONTIGUOUS")
+    n = ctypes.c_int64
+    lib.pastex_kernel_weights.restype = ctypes.c_int
+    lib.pastex_kernel_weights.argtypes = [n, f64, f64, f64, n, f64, n, i64, ctypes.c_double,
+                                          n, n, i64, f64, f64, f64]
+    return lib
