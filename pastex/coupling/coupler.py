@@ -60,6 +60,11 @@ FIX_ID = "pastex_pore"
 _PHI_RANGE = (1.0e-3, 0.95)
 
 
+def _ratio(a, b, where):
+    """a / b where ``where`` holds, else 0 (broadcast to a's shape)."""
+    return np.divide(a, b, out=np.zeros(np.broadcast(a, b).shape), where=where)
+
+
 def sauter_diameter(diameters, counts) -> float:
     """Sauter mean diameter d_s = sum n d^3 / sum n d^2 [length]."""
     d = np.asarray(diameters, float)
@@ -307,6 +312,8 @@ class PoreCoupler:
         open_faces = [s.boundary_faces[n] for n in self.open_boundaries]
         self._open_faces = (np.unique(np.concatenate(open_faces)) if open_faces
                             else np.zeros(0, np.int64))
+        self._open_members = {n: np.isin(self._open_faces, s.boundary_faces[n])
+                              for n in self.open_boundaries}
         m = self.map
         # neighbour of each cell one cell further along the push of the moving boundary
         if self.moving is not None:
@@ -416,8 +423,7 @@ class PoreCoupler:
         w1 = self.map.weights(a["x"], active)
         vs1 = w1.spread(a["volume"])
         avail1 = self._available(position, active)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            phi = np.where(active & (avail1 > 0), vs1 / np.where(avail1 > 0, avail1, 1.0), 0.0)
+        phi = _ratio(vs1, avail1, active & (avail1 > 0))
         self._phi = phi
         prev, self._prev = self._prev, (a["id"].copy(), a["x"].copy(), a["volume"].copy(),
                                         position)
@@ -452,8 +458,7 @@ class PoreCoupler:
             period = self.map.x_nodes[-1] - self.map.x_nodes[0]
             dx[:, 0] -= period * np.round(dx[:, 0] / period)
         momentum = w1.spread(a["volume"][:, None] * dx / T)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            u_s = np.where(vs1[:, None] > 0, momentum / np.where(vs1 > 0, vs1, 1.0)[:, None], 0.0)
+        u_s = _ratio(momentum, vs1[:, None], vs1[:, None] > 0)
         # fluid brought in by inserted paste, at its composition
         injected = np.zeros(self.map.n_cells)
         new = ~found & np.isin(a["id"], list(inserted)) if inserted else np.zeros(len(a["id"]), bool)
@@ -497,9 +502,7 @@ class PoreCoupler:
         self._applied = applied
         self.solver.set_pressure(applied)
         grad = self.solver.gradient()
-        with np.errstate(invalid="ignore", divide="ignore"):
-            self._grad_over_phi = np.where(phi[:, None] > 0, grad / np.where(
-                phi > 0, phi, 1.0)[:, None], 0.0)
+        self._grad_over_phi = _ratio(grad, phi[:, None], phi[:, None] > 0)
         force = self._set_forces(a, w1)
         # in - out - change of pore volume (all [d^3] over the interval)
         pore1 = float((avail1 - vs1)[active].sum())
@@ -552,14 +555,13 @@ class PoreCoupler:
         n = self.map.n_cells
         out = np.bincount(c1[f], q, n) - np.bincount(c2[f], q, n)
         of = self._open_faces
-        of = of[active[c1[of]]]
+        on = active[c1[of]]
+        of = of[on]
         q_open = np.einsum("ij,ij->i", flux_density[c1[of]], self._normals[of]) * \
             self._areas[of] * self.depth
         out += np.bincount(c1[of], q_open, n)
-        by_name = {}
-        for name in self.open_boundaries:
-            faces = np.isin(of, self.solver.boundary_faces[name])
-            by_name[name] = float(q_open[faces].sum())
+        by_name = {name: float(q_open[member[on]].sum())
+                   for name, member in self._open_members.items()}
         return out, by_name
 
     def _solve(self, phi_k, source, T):
