@@ -48,6 +48,7 @@ import time
 import numpy as np
 
 from pastex.coupling.mapping import KernelMap
+from pastex.coupling.mobility import GradientMobility
 from pastex.errors import InputError, RunFailed
 from pastex.solvers.darcy import DarcySolver, FixedPressure, NoFlux
 from pastex.solvers.permeability import ConstantPermeability, KozenyCarman
@@ -271,12 +272,11 @@ class PoreCoupler:
         solver = "lu" if self.map.n_cells <= DIRECT_MAX_CELLS else "auto"
         self.solver = DarcySolver(mesh, self.mu, self.permeability, storage=storage,
                                   boundaries=boundaries, linear_solver=solver)
-        self._homogeneous = {n: (FixedPressure(0.0) if isinstance(c, FixedPressure) else c)
-                             for n, c in boundaries.items()}
         self.corrector = None
         if settings.scheme == "implicit" and settings.mobility_factor > 0:
             self.corrector = DarcySolver(mesh, self.mu, self.permeability,
-                                         boundaries=self._homogeneous, linear_solver=solver)
+                                         boundaries=boundaries, linear_solver=solver)
+            self._felt = GradientMobility(self.solver)
         self.boundaries = dict(boundaries)
         self.rows: list[dict] = []
         self._since = 0
@@ -596,15 +596,27 @@ class PoreCoupler:
         The source s_n of the interval just ended comes from the mean solid
         velocity over it; with the accelerations of the last two intervals
         the velocity at the end of the next one is predicted,
-        s_pred = s_n + 1.5 (s_n - s_(n-1)), and the pressure change dp that
-        stops it from violating the fluid balance solves
+        s_pred = s_n + 1.5 (s_n - s_(n-1)), and the new pressure p = p_old + dp
+        solves
 
-            div((k/mu + M) grad dp) = s_pred - (Darcy outflow of p_old)
-                                    = A_k (p* - p_old) + V (s_pred - s_n),
+            A_k p + A_G (p - p_old) + D p = A_k p* + V (s_pred - s_n),
 
-        M = T/(rho_p phi) the velocity a pressure gradient held for T gives a
-        particle (docs/coupling.md: without the prediction the particles'
-        inertia makes the correction overshoot, growing by sqrt(2) a step).
+        A_k the Darcy operator (two-point, k/mu), M = T/(rho_p phi) the
+        velocity a pressure gradient held for T gives a particle, A_2 the
+        two-point operator of M and A_G = sum_j G_j^T V M G_j the particles'
+        response through the Green-Gauss gradient the drag uses
+        (:mod:`pastex.coupling.mobility`); D = A_2 - A_G >= 0 is the part of
+        A_2 the particles do not feel (cell-scale modes, the odd-even one
+        entirely). The felt part carries the pressure over from the last
+        step (what keeps the particles where the fluid allows); the unfelt
+        part is damped to zero instead, so that noise cannot pile up in modes
+        no particle motion undoes (it did, without bound, on a long die at
+        small k). In dp::
+
+            (A_k + A_2) dp = A_k (p* - p_old) - D p_old + V (s_pred - s_n).
+
+        docs/coupling.md: without the prediction the particles' inertia makes
+        the correction overshoot, growing by sqrt(2) a step.
         """
         c = self.corrector
         c.set_active(active, ram=None if self.moving is None else self.moving.condition())
@@ -612,7 +624,8 @@ class PoreCoupler:
         prev = self._source_prev
         lag, response = self._response(T)
         predicted = source if prev is None else source + lag * (source - prev)
-        residual = self.solver._matrix @ (p_star - p_old) + \
+        a_k = self.solver._matrix
+        residual = a_k @ (p_star - p_old) + \
             self.solver.cell_volumes * np.where(active, predicted - source, 0.0)
         effect = self._effect_prev
         if effect is not None and prev is not None:
@@ -621,11 +634,17 @@ class PoreCoupler:
             residual = residual - 0.5 * lag * np.where(active, effect, 0.0)
         k = self.solver._solution["k"]          # this step's k(phi), already clamped
         mobility = self.settings.mobility_factor * response / (self.density * phi_k)
-        slope = -self.solver.storage / T if self._storage_scale else None
-        dp = c.solve(phi_k, source=residual / self.solver.cell_volumes,
-                     source_slope=slope, permeability=k + self.mu * mobility)
-        # what dp does to the solid's source over a full interval (A_M dp)
-        self._effect_prev = c._matrix @ dp - self.solver._matrix @ dp
+        n = self.map.n_cells
+        slope = -self.solver.storage / T if self._storage_scale else np.zeros(n)
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            a_total = c._assemble(np.where(active, k + self.mu * mobility, 1.0), np.zeros(n),
+                                  slope, np.zeros(n))[0]
+        a_felt = self._felt.operator(mobility)
+        # D p_old = (A_2 - A_G) p_old, with A_2 = a_total - A_k
+        residual = residual - (a_total @ p_old - a_k @ p_old - a_felt @ p_old)
+        dp = c._solve_linear(a_total, np.where(active, residual, 0.0))
+        # what dp does to the solid's source over a full interval (A_G dp)
+        self._effect_prev = a_felt @ dp
         return p_old + dp
 
     def _response(self, T):

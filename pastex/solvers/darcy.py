@@ -79,6 +79,49 @@ _BANDED_MAX_WORK = 4.0e6
 _BLAS_LIMITED = False
 
 
+def band_layout(pattern, max_work=None):
+    """Where each CSR entry of a symmetric pattern goes in a lower banded store.
+
+    The Darcy matrices are symmetric positive definite (two-point fluxes, a
+    fixed pressure or storage in every piece), so a small one is solved by a
+    banded Cholesky factorisation in the reverse Cuthill-McKee order of its
+    fixed pattern: for the few hundred cells of a coupler's mesh that costs
+    tens of microseconds where a general sparse LU costs hundreds. Returns
+    None when the band is too wide for that to pay (n (width + 1)^2 above
+    ``max_work``, default ``_BANDED_MAX_WORK``).
+    """
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    pattern = sp.csr_matrix(pattern)
+    n = pattern.shape[0]
+    order = np.asarray(reverse_cuthill_mckee(pattern, symmetric_mode=True))
+    rank = np.empty(n, np.int64)
+    rank[order] = np.arange(n)
+    rows = np.repeat(np.arange(n), np.diff(pattern.indptr))
+    r, c = rank[rows], rank[pattern.indices]
+    width = int(np.abs(r - c).max()) if len(r) else 0
+    if n * (width + 1) ** 2 > (_BANDED_MAX_WORK if max_work is None else max_work):
+        return None
+    lower = r >= c
+    return {"order": order, "width": width, "slots": np.flatnonzero(lower),
+            "at": (r[lower] - c[lower], c[lower]), "n": n}
+
+
+def solve_band(layout, matrix, rhs):
+    """Banded Cholesky solve of a CSR matrix on ``layout``'s pattern; None if not SPD."""
+    from scipy.linalg import LinAlgError, solveh_banded
+
+    ab = np.zeros((layout["width"] + 1, layout["n"]))
+    ab[layout["at"]] = matrix.data[layout["slots"]]
+    try:
+        x = solveh_banded(ab, rhs[layout["order"]], lower=True, check_finite=False)
+    except LinAlgError:
+        return None
+    out = np.empty_like(x)
+    out[layout["order"]] = x
+    return out
+
+
 def limit_blas_threads(threads: int = 1) -> None:
     """Pin the BLAS/LAPACK thread pools of this process to ``threads``, once.
 
@@ -340,7 +383,9 @@ class DarcySolver:
         self._indptr = order.indptr.copy()
         if len(self._perm) != len(rows):
             raise InputError("mesh has two faces between the same two cells")
-        self._band = self._band_layout(order)
+        self._band = band_layout(order)
+        #: incremented whenever the active region or the boundary kinds change
+        self.domain_version = 0
 
         self._tree = None
         self._loc = None
@@ -355,6 +400,7 @@ class DarcySolver:
     def _setup_boundaries(self, boundaries):
         """Per-exterior-face condition kind and values."""
         self._anchored_ok = False
+        self.domain_version = getattr(self, "domain_version", 0) + 1
         names = sorted(self.boundary_faces)
         listing = ", ".join(names) if names else "(none)"
         nf = len(self.face_areas)
@@ -455,6 +501,7 @@ class DarcySolver:
         self._solution = None
         self._pieces = None
         self._anchored_ok = False
+        self.domain_version = getattr(self, "domain_version", 0) + 1
         self.pressure = np.where(mask, self.pressure, 0.0)
 
     def set_ram_position(self, x_ram, ram=None):
@@ -719,47 +766,6 @@ class DarcySolver:
         return matrix, rhs, {"fi": fi, "t_int": t_int, "t_fix": t_fix,
                              "t_ram": t_ram}
 
-    @staticmethod
-    def _band_layout(pattern):
-        """Where each CSR entry goes in a lower banded store (or None).
-
-        The matrix is symmetric positive definite (two-point fluxes, a fixed
-        pressure or storage in every piece), so a small one is solved by a
-        banded Cholesky factorisation in the reverse Cuthill-McKee order of
-        its fixed pattern: for the few hundred cells of a coupler's mesh
-        that costs tens of microseconds where a general sparse LU costs
-        hundreds. Returns None when the band is too wide for that to pay.
-        """
-        from scipy.sparse.csgraph import reverse_cuthill_mckee
-
-        n = pattern.shape[0]
-        order = np.asarray(reverse_cuthill_mckee(pattern.tocsr(), symmetric_mode=True))
-        rank = np.empty(n, np.int64)
-        rank[order] = np.arange(n)
-        rows = np.repeat(np.arange(n), np.diff(pattern.indptr))
-        r, c = rank[rows], rank[pattern.indices]
-        width = int(np.abs(r - c).max()) if len(r) else 0
-        if n * (width + 1) ** 2 > _BANDED_MAX_WORK:
-            return None
-        lower = r >= c
-        return {"order": order, "width": width, "slots": np.flatnonzero(lower),
-                "at": (r[lower] - c[lower], c[lower])}
-
-    def _solve_banded(self, matrix, rhs):
-        """Banded Cholesky solve (see :meth:`_band_layout`); None if not SPD."""
-        from scipy.linalg import LinAlgError, solveh_banded
-
-        b = self._band
-        ab = np.zeros((b["width"] + 1, self.n_cells))
-        ab[b["at"]] = matrix.data[b["slots"]]
-        try:
-            x = solveh_banded(ab, rhs[b["order"]], lower=True, check_finite=False)
-        except LinAlgError:
-            return None
-        out = np.empty_like(x)
-        out[b["order"]] = x
-        return out
-
     def _solve_linear(self, matrix, rhs):
         """CG preconditioned by an earlier matrix's LU or AMG hierarchy."""
         norm_b = np.linalg.norm(rhs)
@@ -770,7 +776,7 @@ class DarcySolver:
             method = "direct" if self.n_cells <= _LU_MAX_CELLS else "amg"
         if method == "lu":
             if self._band is not None:
-                x = self._solve_banded(matrix, rhs)
+                x = solve_band(self._band, matrix, rhs)
                 if x is not None:
                     return x
             lu = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A",
