@@ -323,6 +323,11 @@ class PoreCoupler:
             self._ahead = np.full(m.n_cells, -1, np.int64)
             self._ahead[ok] = m.table[i[ok, 0], i[ok, 1]]
 
+    def _ram_distance(self, solver, position):
+        """The ram condition at the real face, not at the mesh face next to it."""
+        centre = self.map.centers[solver._ram_cell, self.moving.axis]
+        solver.set_ram_distance(np.abs(position - centre))
+
     def _active(self, position):
         if self.moving is None:
             return np.ones(self.map.n_cells, bool)
@@ -420,6 +425,8 @@ class PoreCoupler:
                             "coupling.interval or a larger permeability")
         ram = self.moving.condition() if self.moving is not None else None
         self.solver.set_active(active, ram=ram)
+        if self.moving is not None:
+            self._ram_distance(self.solver, position)
         w1 = self.map.weights(a["x"], active)
         vs1 = w1.spread(a["volume"])
         avail1 = self._available(position, active)
@@ -502,7 +509,14 @@ class PoreCoupler:
         self._applied = applied
         self.solver.set_pressure(applied)
         grad = self.solver.gradient()
-        self._grad_over_phi = _ratio(grad, phi[:, None], phi[:, None] > 0)
+        # F_i = -V_i sum_c w_ic grad p_c / phi_c with phi_c = V_s / V_cell (the
+        # whole cell, also where a ram or piston covers part of it): the
+        # Green-Gauss gradient spans the whole cell, the pressure drop to the
+        # face acts on the paste in front of the face, and the total drag
+        # equals the boundary integral of p n exactly
+        phi_cell = vs1 / cell_vol
+        self._grad_over_phi = _ratio(grad, phi_cell[:, None], (phi_cell[:, None] > 0)
+                                     & active[:, None])
         force = self._set_forces(a, w1)
         # in - out - change of pore volume (all [d^3] over the interval)
         pore1 = float((avail1 - vs1)[active].sum())
@@ -620,6 +634,8 @@ class PoreCoupler:
         """
         c = self.corrector
         c.set_active(active, ram=None if self.moving is None else self.moving.condition())
+        if self.moving is not None:
+            self._ram_distance(c, float(self.moving.position()))
         p_old = np.where(active, p_old, 0.0)
         prev = self._source_prev
         lag, response = self._response(T)

@@ -504,6 +504,22 @@ class DarcySolver:
         self.domain_version = getattr(self, "domain_version", 0) + 1
         self.pressure = np.where(mask, self.pressure, 0.0)
 
+    def set_ram_distance(self, distance):
+        """Distance [length] from each ram cell's centre to the real ram face.
+
+        :meth:`set_active` puts the ram condition on the mesh faces between
+        active and inactive cells; a ram or piston moving through the fixed
+        mesh lies somewhere between them. A drained ram's two-point
+        transmissibility then uses this distance (floored at 1e-3 of the
+        half cell), so the fluid drains at the face where it really is.
+        """
+        d = np.broadcast_to(np.asarray(distance, float), (len(self._ram_faces),))
+        if not np.all(np.isfinite(d)) or np.any(d < 0):
+            raise InputError("ram distance must be finite and >= 0 [length]")
+        geometric = np.where(self._ram_sign > 0, self._d1[self._ram_faces],
+                             self._d2[self._ram_faces])
+        self._ram_d = np.maximum(d, 1e-3 * geometric)
+
     def set_ram_position(self, x_ram, ram=None):
         """Deactivate cells whose centre lies behind a ram at x = ``x_ram``.
 
