@@ -11,9 +11,12 @@ from tests.column_cases import drained_then_coupled
 @pytest.fixture(scope="module")
 def consolidation(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("column")
-    # the lagged scheme at N = 2 (implicit: same result here); the skeleton
-    # relaxes in ~0.05 of the consolidation time (docs/validation.md)
-    return drained_then_coupled(tmp, 8.0, 4.0, 12.0, 36.0, 72, scheme="lagged", interval=2)
+    # the lagged scheme at N = 2; background drag of relaxation time 0.1
+    # (about the layer's crossing time, near critical damping of its first
+    # mode): the drained skeleton relaxes in ~0.012 of the consolidation
+    # time (docs/validation.md)
+    return drained_then_coupled(tmp, 8.0, 4.0, 12.0, 36.0, 72, scheme="lagged", interval=2,
+                                damping_time=0.1)
 
 
 def _relaxation_time(run_dir):
@@ -28,20 +31,25 @@ def test_drained_layer_is_elastic_and_fast(consolidation):
     drained_dir, drained, _, coupled = consolidation
     assert 0.6 < drained["volume_fraction"] < 0.66           # jammed
     assert drained["oedometric_modulus_apparent"] > 100 * drained["load"]
-    assert _relaxation_time(drained_dir) < 0.08 * coupled["consolidation_time"]
+    # the piston's contacts with the paste: one contact layer of the ~8 in
+    # series over the 9 d layer (measured 6.3% of the piston's travel)
+    assert 0 < drained["interface_compression"] < 0.15 * drained["final_piston_settlement"]
+    # the goal: the skeleton's own relaxation <= 0.02 of the
+    # consolidation time (measured 0.0117)
+    assert _relaxation_time(drained_dir) < 0.02 * coupled["consolidation_time"]
 
 
 def test_settlement_and_pore_pressure_follow_terzaghi(consolidation):
     *_, coupled = consolidation
     assert coupled["time_factor_end"] > 2.0
     assert coupled["settlement_normalisation"] == "measured final"
-    # the goals for T90, T50 and settlement; measured here: T90 -1.3%,
-    # T50 -8.1%, settlement 0.022. The pore pressure misses its goal (5% after
-    # T_v 0.01): 0.29 from the overshoot after the step, 0.16 after T_v 0.1
+    # the goals; measured here: T90 +1.2%, T50 -2.5%, settlement
+    # within 0.0084 of the series, mid-height pressure within 3.2% of the
+    # load after T_v = 0.01
     assert abs(coupled["T90_error"]) < 0.05, coupled["T90_error"]
     assert abs(coupled["T50_error"]) < 0.10, coupled["T50_error"]
     assert coupled["settlement_error_max"] < 0.03
-    assert coupled["pore_pressure_deviation_after_0.1"] < 0.20
+    assert coupled["pore_pressure_deviation_max"] < 0.05
 
 
 def test_fluid_leaves_through_the_piston_and_balances(consolidation):
@@ -49,5 +57,5 @@ def test_fluid_leaves_through_the_piston_and_balances(consolidation):
     assert coupled["fluid_balance_error_max_relative"] < 1e-6
     rows = list(csv.DictReader(open(coupled_dir / "coupling.csv")))
     out = sum(float(r["fluid_out_ram"]) for r in rows)
-    settled = coupled["final_settlement"] * 8.0 * 4.0       # volume the piston swept
+    settled = coupled["final_piston_settlement"] * 8.0 * 4.0    # volume the piston swept
     assert out == pytest.approx(settled, rel=0.05)

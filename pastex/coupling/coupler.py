@@ -613,21 +613,26 @@ class PoreCoupler:
         s_pred = s_n + 1.5 (s_n - s_(n-1)), and the new pressure p = p_old + dp
         solves
 
-            A_k p + A_G (p - p_old) + D p = A_k p* + V (s_pred - s_n),
+            A_k p + A_2 (p - p_old) + D_m p_old = A_k p* + V (s_pred - s_n),
 
         A_k the Darcy operator (two-point, k/mu), M = T/(rho_p phi) the
-        velocity a pressure gradient held for T gives a particle, A_2 the
-        two-point operator of M and A_G = sum_j G_j^T V M G_j the particles'
-        response through the Green-Gauss gradient the drag uses
-        (:mod:`pastex.coupling.mobility`); D = A_2 - A_G >= 0 is the part of
-        A_2 the particles do not feel (cell-scale modes, the odd-even one
-        entirely). The felt part carries the pressure over from the last
-        step (what keeps the particles where the fluid allows); the unfelt
-        part is damped to zero instead, so that noise cannot pile up in modes
-        no particle motion undoes (it did, without bound, on a long die at
-        small k). In dp::
+        velocity a pressure gradient held for T gives a particle and A_2 the
+        two-point operator of M: the particles' expected response. A_G =
+        sum_j G_j^T V M G_j is the part of it they can feel through the
+        Green-Gauss gradient the drag uses (:mod:`pastex.coupling.mobility`)
+        and D = A_2 - A_G >= 0 the part they cannot (the odd-even mode
+        entirely). The pressure carried over from the last step keeps the
+        particles where the fluid allows; in modes no particle motion undoes
+        nothing would remove it, and at small k noise piles up there without
+        bound (on a long die at k x 0.01 it grew 40-fold and the run lost
+        atoms). D_m = D (A^-1 D)^(m-1), A = A_k + A_2, damps those modes to
+        zero with weight r^m per mode (r = d/(a_k + a_2): 1 for the odd-even
+        mode, ~(kappa h)^2/4 for smooth ones), m = ``coupling.unfelt_filter``;
+        m = 1 also damps the resolved pressure of a coarse mesh (the DEM
+        column consolidated 57% too fast at N = 20), m = 6 leaves it (T50
+        -5.6%). In dp::
 
-            (A_k + A_2) dp = A_k (p* - p_old) - D p_old + V (s_pred - s_n).
+            (A_k + A_2) dp = A_k (p* - p_old) - D_m p_old + V (s_pred - s_n).
 
         docs/coupling.md: without the prediction the particles' inertia makes
         the correction overshoot, growing by sqrt(2) a step.
@@ -657,8 +662,20 @@ class PoreCoupler:
                                   slope, np.zeros(n))[0]
         a_felt = self._felt.operator(mobility)
         # D p_old = (A_2 - A_G) p_old, with A_2 = a_total - A_k
-        residual = residual - (a_total @ p_old - a_k @ p_old - a_felt @ p_old)
-        dp = c._solve_linear(a_total, np.where(active, residual, 0.0))
+        solve = c.factorized(a_total)
+        m = self.settings.unfelt_filter
+        if m > 0:
+            # D_m p_old = D (A^-1 D)^(m-1) p_old with D = A_2 - A_G, A = A_k + A_2:
+            # per mode r^m times D, r = d/(a_k + a_2) in [0, 1] (1 for the
+            # odd-even mode, ~(kappa h)^2/4 for smooth ones)
+            def unfelt(v):
+                return a_total @ v - a_k @ v - a_felt @ v
+
+            q = unfelt(p_old)
+            for _ in range(m - 1):
+                q = unfelt(solve(np.where(active, q, 0.0)))
+            residual = residual - q
+        dp = solve(np.where(active, residual, 0.0))
         # what dp does to the solid's source over a full interval (A_G dp)
         self._effect_prev = a_felt @ dp
         return p_old + dp

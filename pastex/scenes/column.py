@@ -14,7 +14,9 @@ Each step: velocity-Verlet on the paste and on the piston (``fix aveforce``
 gives every piston sphere the same force: the plate stays rigid) -> pair
 forces -> background drag (``fix viscous``, relaxation time
 ``column.damping_time``) -> pore drag (the coupler's ``fix external``).
-Every ``run.samples`` interval: piston position, settlement, mean volume
+Every ``run.samples`` interval: piston position, settlement (the piston's
+travel minus the instant compression of its contacts with the paste, see
+:meth:`ColumnSimulation.interface_compression`), mean volume
 fraction, the pore pressure at mid-height of the layer.
 """
 
@@ -273,6 +275,33 @@ class ColumnSimulation:
         rho = self.case.paste.density * 0.6
         return self.case.column.height / math.sqrt(e / rho)
 
+    def interface_compression(self) -> float:
+        """Instant compression [d] of the piston's contacts with the paste under the load step.
+
+        The piston is force-controlled: at the step its contacts with the
+        top particles take the whole increment at once (drained or not), a
+        rigid travel Delta = load A / K_i with K_i = sum over those contacts
+        of kn n_y^2 + kt (1 - n_y^2) (Hookean springs, sticking; n the
+        contact normal). That part of the piston's travel needs no drainage
+        and is not the layer's consolidation: the settlement is the piston's
+        travel minus Delta (~10% of it on the 9 d CI column, one contact
+        layer of about eight in series).
+        """
+        case, c = self.case, self.case.column
+        a = self.eng.atoms("x", "radius", "type")
+        piston = a["type"] == _PISTON
+        paste = np.isin(a["type"], _PASTE) & (a["x"][:, 1] > self.piston_face()
+                                              - 2.0 * case.paste.diameters[1])
+        d = a["x"][paste][:, None, :] - a["x"][piston][None, :, :]
+        for axis, period in ((0, c.width), (2, c.depth)):
+            d[..., axis] -= period * np.round(d[..., axis] / period)
+        dist = np.linalg.norm(d, axis=2)
+        touch = dist < a["radius"][paste][:, None] + a["radius"][piston][None, :]
+        ny2 = (d[..., 1][touch] / dist[touch]) ** 2
+        model = case.contact.model()
+        k_i = float(np.sum(model.stiffness * ny2 + model.tangential_stiffness * (1.0 - ny2)))
+        return c.load * self.area / k_i if k_i > 0 else 0.0
+
     def piston_face(self) -> float:
         """y of the piston's lower face [d]."""
         a = self.eng.atoms("x", "type")
@@ -303,12 +332,22 @@ class ColumnSimulation:
             boundaries={}, periodic_x=True, moving=piston, damping_time=self.damping_time)
 
     def mid_pressure(self, coupler, face) -> float:
-        """Pore pressure at mid-height of the layer [force/d^2] (0 uncoupled)."""
+        """Pore pressure at mid-height of the layer [force/d^2] (0 uncoupled).
+
+        Row means of the cell pressures (the rows of cells are the pressure
+        unknowns at their centres) interpolated linearly to y = H/2: with
+        2 d cells no row centre lies at mid-height (the nearest is 0.45 d
+        off on the CI column, a 5% shift of the comparison depth).
+        """
         if not coupler.enabled:
             return 0.0
-        pts = np.column_stack([coupler.map.centers[:, 0], np.full(coupler.map.n_cells,
-                                                                  0.5 * face)])
-        return float(np.mean(coupler.pore_pressure_at(pts)))
+        m, active = coupler.map, coupler.solver.active
+        iy = m.cell_iy[active]
+        counts = np.bincount(iy)
+        rows = np.flatnonzero(counts)
+        p_row = (np.bincount(iy, coupler.pressure[active]) / np.maximum(counts, 1))[rows]
+        y_row = (np.bincount(iy, m.centers[active, 1]) / np.maximum(counts, 1))[rows]
+        return float(np.interp(0.5 * face, y_row, p_row))
 
     # -- the run ------------------------------------------------------------
     def execute(self) -> dict:
@@ -327,6 +366,7 @@ class ColumnSimulation:
         self.eng.commands(["unfix pastex_load",
                            f"fix pastex_load pastex_piston aveforce 0.0 {force} 0.0"])
         face0 = self.piston_face()
+        interface = self.interface_compression()
         n_s = case.run.samples
         steps_total = int(math.ceil(case.run.duration / self.dt))
         per = max(1, steps_total // n_s)
@@ -343,7 +383,8 @@ class ColumnSimulation:
                 raise RunFailed("non-finite velocities: the column run is unstable; use "
                                 "coupling.scheme = 'implicit' or a shorter coupling.interval")
             row = {"time": (k + 1) * per * self.dt, "piston_face": face,
-                   "settlement": face0 - face,
+                   "settlement": face0 - face - interface,
+                   "piston_settlement": face0 - face,
                    "volume_fraction": self.solid_volume / (face * self.area),
                    "mid_pore_pressure": self.mid_pressure(coupler, face)}
             if coupler.enabled:
@@ -353,6 +394,7 @@ class ColumnSimulation:
             prog.update(k + 1, f"settlement {row['settlement']:.3g}")
         prog.close()
         summary = self._summary(rows, face0)
+        summary["interface_compression"] = interface
         summary["wall_time_s"] = time.perf_counter() - t0
         summary["production_wall_time_s"] = time.perf_counter() - t_prod
         write_csv(self.out / "timeseries.csv", rows)
@@ -376,6 +418,7 @@ class ColumnSimulation:
         e_oed = c.load * face0 / final if final > 0 else math.nan
         out = {"scene": "column", "title": case.title, "layer_height": face0,
                "load": c.load, "preload": c.preload, "final_settlement": final,
+               "final_piston_settlement": rows[-1]["piston_settlement"],
                "volume_fraction": phi, "oedometric_modulus_apparent": e_oed,
                "permeability": k, "viscosity": case.lubrication.viscosity,
                "time_step": self.dt, "contact_time": self.t_contact,

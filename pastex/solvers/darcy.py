@@ -122,6 +122,26 @@ def solve_band(layout, matrix, rhs):
     return out
 
 
+def factor_band(layout, matrix):
+    """Banded Cholesky factor on ``layout``'s pattern: ``solve(rhs)``, or None if not SPD."""
+    from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
+
+    ab = np.zeros((layout["width"] + 1, layout["n"]))
+    ab[layout["at"]] = matrix.data[layout["slots"]]
+    try:
+        factor = cholesky_banded(ab, lower=True, check_finite=False)
+    except LinAlgError:
+        return None
+    order = layout["order"]
+
+    def solve(rhs):
+        out = np.empty(len(order))
+        out[order] = cho_solve_banded((factor, True), rhs[order], check_finite=False)
+        return out
+
+    return solve
+
+
 def limit_blas_threads(threads: int = 1) -> None:
     """Pin the BLAS/LAPACK thread pools of this process to ``threads``, once.
 
@@ -781,6 +801,21 @@ class DarcySolver:
                                shape=(n, n))
         return matrix, rhs, {"fi": fi, "t_int": t_int, "t_fix": t_fix,
                              "t_ram": t_ram}
+
+    def factorized(self, matrix):
+        """``solve(rhs)`` for a matrix on this solver's pattern, factorised once.
+
+        Banded Cholesky where the pattern allows (:func:`band_layout`), else
+        a sparse LU; for several right-hand sides with one matrix (the
+        coupler's corrector and its filter).
+        """
+        if self._band is not None:
+            solve = factor_band(self._band, matrix)
+            if solve is not None:
+                return solve
+        lu = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options={"SymmetricMode": True})
+        return lu.solve
 
     def _solve_linear(self, matrix, rhs):
         """CG preconditioned by an earlier matrix's LU or AMG hierarchy."""

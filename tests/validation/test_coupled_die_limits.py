@@ -63,14 +63,15 @@ def test_very_large_permeability_reproduces_the_baseline(tmp_path):
 
 
 #: the long billet of the small-k limit: W0 24 d, W 12 d, die land 8 d, depth
-#: 2 d; a 72 d stroke extrudes 12 W, of which the first 2 W (the die land's
-#: initial fill, looser than the billet, and the entry transient) are skipped
+#: 2 d; a 72 d stroke extrudes 12 W. The implicit scheme with its strongest
+#: filter of the pressure modes the particles cannot feel (unfelt_filter = 1):
+#: at k x 0.01 the default (6) lets cell-scale noise grow (x20 in 19 time units).
 LONG_BILLET = {"die": {"barrel_length": 97.0, "die_length": 8.0, "depth": 2.0},
                "drive": {"ram_velocity": 0.5, "ram_stroke": 72.0},
                "run": {"intervals": 72, "field_frames": 6},
                "time": {"stokes_max": 0.3},
-               "coupling": {"enabled": True, "permeability_scale": 0.01}}
-SKIP_W, WINDOW_W = 2.0, 10.0
+               "coupling": {"enabled": True, "permeability_scale": 0.01, "unfelt_filter": 1}}
+WINDOW_W = 10.0
 
 
 def extrudate_window(run_dir, width, depth, skip, window):
@@ -105,10 +106,14 @@ def test_very_small_permeability_keeps_the_extrudate_composition(tmp_path):
                                          **LONG_BILLET))
             assert main(["run", str(case), "--out", str(d), "--quiet", "--overwrite"]) == 0
         s = json.loads((d / "summary.json").read_text())
-        phi_out, extruded = extrudate_window(d, width, depth, SKIP_W * width, WINDOW_W * width)
+        # the measure: accumulated from the start over >= 10 W; also
+        # the same after the first 2 W (the die land's looser initial fill)
+        phi_out, extruded = extrudate_window(d, width, depth, 0.0, WINDOW_W * width)
+        phi_late, _ = extrudate_window(d, width, depth, 2.0 * width, 9.5 * width)
         phi_b = s["billet_volume_fraction_mapped"]
         diffs.append(phi_out - phi_b)
-        report["seeds"][seed] = {"billet_mapped": phi_b, "extrudate_window": phi_out,
+        report["seeds"][seed] = {"billet_mapped": phi_b, "extrudate": phi_out,
+                                 "extrudate_after_2W": phi_late,
                                  "extrudate_whole_run": s["extrudate_volume_fraction_outlet"],
                                  "extruded_length": extruded,
                                  "fluid_balance_error_max_relative":

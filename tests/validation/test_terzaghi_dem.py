@@ -4,8 +4,10 @@
 tests/validation/test_terzaghi_dem.py``; results in docs/validation.md.
 """
 
+import csv
 import json
 
+import numpy as np
 import pytest
 
 from tests.column_cases import drained_then_coupled
@@ -14,15 +16,17 @@ from tests.validation import out_dir
 pytestmark = pytest.mark.validation
 
 
-@pytest.mark.parametrize("scheme, interval, scale", [
-    ("lagged", 2, 1.0),        # the skeleton relaxes in ~0.05 of the consolidation time
-    ("implicit", 5, 0.25),     # ~0.013: lagged is unstable here at N >= 2
+@pytest.mark.parametrize("scheme, interval", [
+    ("lagged", 2),        # below its drainage limit (~4 steps here)
+    ("implicit", 20),     # the default
 ])
-def test_dem_terzaghi(tmp_path, scheme, interval, scale):
-    out = out_dir(tmp_path, f"terzaghi_{scheme}_{interval}")
-    _, drained, coupled_dir, s = drained_then_coupled(
-        out, 8.0, 4.0, 12.0, 40.0 / scale, 80, scheme=scheme, interval=interval,
-        permeability_scale=scale)
+def test_dem_terzaghi(tmp_path, scheme, interval):
+    # background drag of relaxation time 0.1 (near critical damping of the
+    # layer's first mode): the skeleton relaxes in ~0.012 of the
+    # consolidation time
+    out = out_dir(tmp_path, f"terzaghi_{scheme}_{interval}_tau01")
+    drained_dir, drained, coupled_dir, s = drained_then_coupled(
+        out, 8.0, 4.0, 12.0, 40.0, 80, scheme=scheme, interval=interval, damping_time=0.1)
     (out / "result.json").write_text(json.dumps(
         {k: s[k] for k in ("T50_error", "T90_error", "settlement_error_max",
                            "pore_pressure_deviation_max", "pore_pressure_deviation_after_0.1",
@@ -32,3 +36,8 @@ def test_dem_terzaghi(tmp_path, scheme, interval, scale):
     assert abs(s["T50_error"]) < 0.10
     assert s["settlement_error_max"] < 0.03
     assert s["pore_pressure_deviation_max"] < 0.05
+    rows = list(csv.DictReader(open(drained_dir / "timeseries.csv")))
+    t = np.array([float(r["time"]) for r in rows])
+    settle = np.array([float(r["settlement"]) for r in rows])
+    relax = float(t[np.argmax(settle >= 0.9 * settle[-1])])
+    assert relax < 0.02 * s["consolidation_time"], relax / s["consolidation_time"]
