@@ -44,6 +44,34 @@ def test_fixed_bed_drag_equals_boundary_pressure_force(scheme):
     eng.close()
 
 
+def test_drag_equals_boundary_force_with_a_drained_piston_inside_a_cell():
+    # a drained ram face at x = 2.7 inside the cell [2, 4]: the drag still
+    # equals the pressure force on the boundary (the pressure drop times the
+    # section), which needs the drag over the whole cell (phi = V_s/V_cell)
+    rng = np.random.default_rng(3)
+    x_ram = 2.7
+    pos = jittered_lattice([x_ram + 0.55, -W / 2 + 0.1, 0.0], [L - 0.1, W / 2 - 0.1, DEPTH],
+                           1.3, 0.15, rng)
+    eng = frozen_bed(pos, np.ones(len(pos)), [-2, -W / 2 - 2, 0], [L + 2, W / 2 + 2, DEPTH])
+    dp = 2.5
+    ram = MovingBoundary(0, +1, lambda: x_ram, drained=True, area=W * DEPTH)
+    c = _coupler(eng, rectangle_mesh(L, W, 10, 4, origin=(0.0, -W / 2)),
+                 {"right": FixedPressure(dp)}, moving=ram)
+    for _ in range(3):
+        c.advance(5)
+    row = c.rows[-1]
+    s = c.solver
+    pf = s.face_pressure()
+    faces = np.concatenate([s._ext_active, s._ram_faces])
+    normals = s.face_normals[faces] * np.concatenate(
+        [np.ones(len(s._ext_active)), s._ram_sign])[:, None]
+    boundary_force = -DEPTH * (pf[faces, None] * s.face_areas[faces, None] * normals).sum(0)
+    drag = np.array([row["drag_x"], row["drag_y"]])
+    assert np.allclose(drag, boundary_force, rtol=1e-8, atol=1e-8 * dp * W * DEPTH)
+    assert row["drag_x"] == pytest.approx(-dp * W * DEPTH, rel=1e-8)
+    eng.close()
+
+
 def test_layered_bed_permeability_is_the_harmonic_mean():
     """Packing varying along the flow only: k_eff = harmonic mean of k(phi_mapped)."""
     lx, ly = 6.0, 20.0

@@ -345,3 +345,21 @@ def test_small_mesh_banded_cholesky_matches_sparse_lu():
         p1 = banded.solve(phi, source, dt=0.5)
         p2 = plain.solve(phi, source, dt=0.5)
         assert np.max(np.abs(p1 - p2)) <= 1e-11 * np.max(np.abs(p2))
+
+
+def test_drained_ram_inside_a_cell_drains_at_its_real_face():
+    # uniform k, p = 1 at the right end, a drained ram face at x = 2.7 inside
+    # the cell [2, 4]: with set_ram_distance the cell pressures are the
+    # straight line through 0 at the face (two-point fluxes are exact for it);
+    # at the mesh face (x = 2) the line would start 0.7 too early
+    s = DarcySolver(rectangle_mesh(10.0, 2.0, 5, 1), 1.0, ConstantPermeability(0.1),
+                    boundaries={"right": FixedPressure(1.0)}, linear_solver="lu")
+    x = s.cell_centers[:, 0]
+    x_ram = 2.7
+    s.set_active(x > x_ram, ram=FixedPressure(0.0))
+    s.set_ram_distance(x[s._ram_cell] - x_ram)
+    p = s.solve(0.5, source=0.0)
+    act = s.active
+    assert np.allclose(p[act], (x[act] - x_ram) / (10.0 - x_ram), rtol=1e-12)
+    s.set_ram_distance(x[s._ram_cell] - 2.0)          # back at the mesh face
+    assert not np.allclose(s.solve(0.5, source=0.0)[act], p[act], rtol=1e-3)
