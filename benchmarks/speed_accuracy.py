@@ -3,10 +3,10 @@
 Two problems, each a set of ``pastex run`` child processes:
 
 terzaghi
-    the DEM consolidation column (W 8 d x D 4 d x H ~9 d, 565 spheres; the
-    CI test's): one drained run gives E_oed, then coupled runs; error =
-    max(|T50 error|, |T90 error|, largest settlement error) against the
-    series.
+    the DEM consolidation column (W 8 d x D 4 d x H ~9 d, 565 spheres, drag
+    time 0.1; the CI test's): one drained run gives E_oed, then coupled runs
+    to T_v ~ 2; error = max(|T50 error|, |T90 error|, largest settlement
+    error, largest mid-height pressure deviation / load) against the series.
 die
     the coupled ram extrusion of ``benchmarks/coupling_overhead.py`` (W 12 d,
     stroke 1.5 d); error = relative difference of the mean ram force and of
@@ -42,7 +42,7 @@ depth = 4.0
 height = 12.0
 preload = 2.0
 load = 2.0
-damping_time = 0.02
+damping_time = 0.1
 {modulus}
 [run]
 duration = {duration}
@@ -60,7 +60,7 @@ DIE = ROOT / "examples" / "coupled_small_die.toml"
 
 TERZAGHI_POINTS = [("lagged", 1, 2.0), ("lagged", 2, 2.0), ("lagged", 4, 2.0),
                    ("implicit", 2, 2.0), ("implicit", 5, 2.0), ("implicit", 10, 2.0),
-                   ("implicit", 20, 2.0),
+                   ("implicit", 20, 2.0), ("implicit", 40, 2.0),
                    ("lagged", 2, 3.0)]
 DIE_POINTS = [("implicit", 5, 1.0), ("implicit", 10, 2.0), ("implicit", 20, 2.0),
               ("implicit", 40, 2.0), ("implicit", 20, 4.0), ("implicit", 20, 1.0),
@@ -82,16 +82,18 @@ def _run(text: str, tag: str) -> dict | None:
 
 def terzaghi_point(args):
     scheme, interval, cell, modulus = args
-    s = _run(COLUMN.format(modulus=f"oedometric_modulus = {modulus!r}", duration=25.0,
+    s = _run(COLUMN.format(modulus=f"oedometric_modulus = {modulus!r}", duration=36.0,
                            enabled="true", scheme=scheme, interval=interval, cell=cell),
              "terzaghi")
     p = {"problem": "terzaghi", "scheme": scheme, "interval": interval, "cell_size": cell}
     if "failed" in s:
         return {**p, "error": None, "reason": s["failed"]}
-    err = max(abs(s["T50_error"]), abs(s["T90_error"]), s["settlement_error_max"])
+    err = max(abs(s["T50_error"]), abs(s["T90_error"]), s["settlement_error_max"],
+              s["pore_pressure_deviation_max"])
     return {**p, "error": err, "wall_time_s": s["production_wall_time_s"],
             "T50_error": s["T50_error"], "T90_error": s["T90_error"],
-            "settlement_error_max": s["settlement_error_max"]}
+            "settlement_error_max": s["settlement_error_max"],
+            "pore_pressure_deviation_max": s["pore_pressure_deviation_max"]}
 
 
 def die_point(args):

@@ -60,3 +60,20 @@ def test_advise_warns_when_lagged_is_beyond_its_limit(tmp_path, capsys):
         # measured on this die (benchmarks/RESULTS.md): lagged stable at 10, not at 20
         assert 10 < advice["lagged_interval_limit"] < 20
         assert ("stability limit" in advice["warnings"]) is warned
+
+
+def test_advise_recommends_the_unfelt_filter_at_very_small_k(tmp_path, capsys):
+    import json as _json
+    from pathlib import Path
+
+    from pastex.case import derived_case
+
+    example = Path(__file__).resolve().parent.parent / "examples" / "coupled_small_die.toml"
+    for scale, filt, warned in ((0.01, 0, True), (0.01, 1, False), (1.0, 0, False)):
+        case = tmp_path / f"k{scale}_{filt}.toml"
+        case.write_text(derived_case(example, coupling={"permeability_scale": scale,
+                                                         "unfelt_filter": filt}))
+        assert main(["advise", str(case), "--json"]) == 0
+        advice = _json.loads(capsys.readouterr().out)
+        # the lagged limit scales with k: ~16 steps at scale 1, ~0.16 at 0.01
+        assert ("unfelt_filter = 1" in advice["warnings"]) is warned, (scale, filt, advice)

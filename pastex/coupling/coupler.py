@@ -627,10 +627,11 @@ class PoreCoupler:
         bound (on a long die at k x 0.01 it grew 40-fold and the run lost
         atoms). D_m = D (A^-1 D)^(m-1), A = A_k + A_2, damps those modes to
         zero with weight r^m per mode (r = d/(a_k + a_2): 1 for the odd-even
-        mode, ~(kappa h)^2/4 for smooth ones), m = ``coupling.unfelt_filter``;
-        m = 1 also damps the resolved pressure of a coarse mesh (the DEM
-        column consolidated 57% too fast at N = 20), m = 6 leaves it (T50
-        -5.6%). In dp::
+        mode, ~(kappa h)^2/4 for smooth ones), m = ``coupling.unfelt_filter``
+        (0, the default, leaves D_m out); m = 1 holds the long small-k die
+        but also damps the resolved pressure of a coarse mesh (the DEM column
+        consolidated 57% too fast at N = 20); m = 3-6 are accurate there but
+        noisier than either at N = 10 and k <= 1e-4 d^2. In dp::
 
             (A_k + A_2) dp = A_k (p* - p_old) - D_m p_old + V (s_pred - s_n).
 

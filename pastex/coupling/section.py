@@ -45,10 +45,11 @@ class CouplingSection:
     mobility_factor: float = param(1.0, "-", "implicit scheme: multiplier on the estimated "
                                    "skeleton mobility T/(2 rho_p phi); 0 gives the lagged scheme",
                                    lo=0)
-    unfelt_filter: int = param(6, "-", "implicit scheme: power m of the filter (r^m, r = the "
+    unfelt_filter: int = param(0, "-", "implicit scheme: power m of the filter (r^m, r = the "
                                "share of the two-point mobility the drag does not transmit) "
                                "that damps pressure modes the particles cannot feel; 0 off, "
-                               "1 strongest (docs/coupling.md)", lo=0)
+                               "1 strongest: use 1 at very small k, where cell-scale noise "
+                               "piles up on long runs (docs/coupling.md)", lo=0)
 
     def validate(self, prefix):
         if self.cavitation_pressure is not None and self.cavitation_pressure > 0:

@@ -285,6 +285,13 @@ def advise(case: ExtrusionCase) -> dict:
                             f"phi = {phi:.2f}; "
                             "docs/coupling.md): use coupling.scheme = 'implicit' or a shorter "
                             "interval")
+        if cpl.scheme == "implicit" and limit < 1.0 and cpl.unfelt_filter == 0:
+            # the long small-k billet: noise in the modes the drag cannot
+            # transmit grew 40-fold and the run lost atoms without the filter
+            warnings.append(f"the permeability is very small (lagged limit {limit:.2g} steps): "
+                            "on long runs cell-scale pressure noise can pile up in the "
+                            "implicit scheme; set coupling.unfelt_filter = 1 "
+                            "(docs/coupling.md)")
     return {
         **coupling,
         "scene": "extrusion", "drive": case.drive.kind,
