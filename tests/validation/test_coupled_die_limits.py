@@ -65,7 +65,7 @@ def test_very_large_permeability_reproduces_the_baseline(tmp_path):
 #: the long billet of the small-k limit: W0 24 d, W 12 d, die land 8 d, depth
 #: 2 d; a 72 d stroke extrudes 12 W. The implicit scheme with its strongest
 #: filter of the pressure modes the particles cannot feel (unfelt_filter = 1):
-#: at k x 0.01 the default (6) lets cell-scale noise grow (x20 in 19 time units).
+#: at k x 0.01 without it (the default) cell-scale noise grows 40-fold and the run loses atoms.
 LONG_BILLET = {"die": {"barrel_length": 97.0, "die_length": 8.0, "depth": 2.0},
                "drive": {"ram_velocity": 0.5, "ram_stroke": 72.0},
                "run": {"intervals": 72, "field_frames": 6},
