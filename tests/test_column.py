@@ -45,7 +45,9 @@ def test_settlement_and_pore_pressure_follow_terzaghi(consolidation):
     assert coupled["settlement_normalisation"] == "measured final"
     # the goals; measured here: T90 +1.2%, T50 -2.5%, settlement
     # within 0.0084 of the series, mid-height pressure within 3.2% of the
-    # load after T_v = 0.01
+    # load. The samples start at T_v = 0.03: between 0.01 and 0.05 the
+    # validation run (400 samples) sees 5-7.6% and misses that goal
+    # (docs/validation.md)
     assert abs(coupled["T90_error"]) < 0.05, coupled["T90_error"]
     assert abs(coupled["T50_error"]) < 0.10, coupled["T50_error"]
     assert coupled["settlement_error_max"] < 0.03
