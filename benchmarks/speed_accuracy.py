@@ -4,7 +4,7 @@ Two problems, each a set of ``pastex run`` child processes:
 
 terzaghi
     the DEM consolidation column (W 8 d x D 4 d x H ~9 d, 565 spheres, drag
-    time 0.1; the CI test's): one drained run gives E_oed, then coupled runs
+    time 0.07, 360 samples; the CI test's): one drained run gives E_oed, then coupled runs
     to T_v ~ 2; error = max(|T50 error|, |T90 error|, largest settlement
     error, largest mid-height pressure deviation / load) against the series.
 die
@@ -42,11 +42,11 @@ depth = 4.0
 height = 12.0
 preload = 2.0
 load = 2.0
-damping_time = 0.1
+damping_time = 0.07
 {modulus}
 [run]
 duration = {duration}
-samples = 50
+samples = 360
 jam_steps = 60000
 settle_steps = 5000
 [coupling]

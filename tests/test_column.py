@@ -11,12 +11,12 @@ from tests.column_cases import drained_then_coupled
 @pytest.fixture(scope="module")
 def consolidation(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("column")
-    # the lagged scheme at N = 2; background drag of relaxation time 0.1
-    # (about the layer's crossing time, near critical damping of its first
-    # mode): the drained skeleton relaxes in ~0.012 of the consolidation
-    # time (docs/validation.md)
-    return drained_then_coupled(tmp, 8.0, 4.0, 12.0, 36.0, 72, scheme="lagged", interval=2,
-                                damping_time=0.1)
+    # the default scheme (implicit, N = 20); background drag of relaxation
+    # time 0.07 (near critical damping of the layer's first mode): the
+    # drained skeleton relaxes in ~0.015 of the consolidation time; 360
+    # samples, the first at T_v = 0.006 (docs/validation.md)
+    return drained_then_coupled(tmp, 8.0, 4.0, 12.0, 36.0, 360, scheme="implicit", interval=20,
+                                damping_time=0.07)
 
 
 def _relaxation_time(run_dir):
@@ -35,7 +35,7 @@ def test_drained_layer_is_elastic_and_fast(consolidation):
     # series over the 9 d layer (measured 6.3% of the piston's travel)
     assert 0 < drained["interface_compression"] < 0.15 * drained["final_piston_settlement"]
     # the goal: the skeleton's own relaxation <= 0.02 of the
-    # consolidation time (measured 0.0117)
+    # consolidation time (measured 0.0148)
     assert _relaxation_time(drained_dir) < 0.02 * coupled["consolidation_time"]
 
 
@@ -43,11 +43,10 @@ def test_settlement_and_pore_pressure_follow_terzaghi(consolidation):
     *_, coupled = consolidation
     assert coupled["time_factor_end"] > 2.0
     assert coupled["settlement_normalisation"] == "measured final"
-    # the goals; measured here: T90 +1.2%, T50 -2.5%, settlement
-    # within 0.0084 of the series, mid-height pressure within 3.2% of the
-    # load. The samples start at T_v = 0.03: between 0.01 and 0.05 the
-    # validation run (400 samples) sees 5-7.6% and misses that goal
-    # (docs/validation.md)
+    # the goals; measured here: T90 +3.2%, T50 -2.0%, settlement
+    # within 0.017 of the series, mid-height pressure within 4.0% of the load
+    # after T_v = 0.01 (the lagged scheme at N = 2 misses this last one:
+    # 8.6% at T_v ~ 0.01, docs/validation.md)
     assert abs(coupled["T90_error"]) < 0.05, coupled["T90_error"]
     assert abs(coupled["T50_error"]) < 0.10, coupled["T50_error"]
     assert coupled["settlement_error_max"] < 0.03

@@ -21,12 +21,12 @@ pytestmark = pytest.mark.validation
     ("implicit", 20),     # the default
 ])
 def test_dem_terzaghi(tmp_path, scheme, interval):
-    # background drag of relaxation time 0.1 (near critical damping of the
-    # layer's first mode): the skeleton relaxes in ~0.012 of the
+    # background drag of relaxation time 0.07 (near critical damping of the
+    # layer's first mode): the skeleton relaxes in ~0.015 of the
     # consolidation time; 400 samples: the first at T_v = 0.006
-    out = out_dir(tmp_path, f"terzaghi_{scheme}_{interval}_tau01")
+    out = out_dir(tmp_path, f"terzaghi_{scheme}_{interval}_tau007")
     drained_dir, drained, coupled_dir, s = drained_then_coupled(
-        out, 8.0, 4.0, 12.0, 40.0, 400, scheme=scheme, interval=interval, damping_time=0.1)
+        out, 8.0, 4.0, 12.0, 40.0, 400, scheme=scheme, interval=interval, damping_time=0.07)
     (out / "result.json").write_text(json.dumps(
         {k: s[k] for k in ("T50_error", "T90_error", "settlement_error_max",
                            "pore_pressure_deviation_max", "pore_pressure_deviation_after_0.1",
