@@ -29,18 +29,20 @@ def _case(seed, coupling):
     return head + "[coupling]\n" + coupling
 
 
+def _run_cached(root, name, text):
+    """Run case ``text`` into root/name unless its summary is there; (dir, summary)."""
+    d = root / name
+    if not (d / "summary.json").is_file():
+        case = root / f"{name}.toml"
+        case.parent.mkdir(parents=True, exist_ok=True)
+        case.write_text(text)
+        assert main(["run", str(case), "--out", str(d), "--quiet", "--overwrite"]) == 0
+    return d, json.loads((d / "summary.json").read_text())
+
+
 def _runs(tmp_path, name, coupling):
     root = Path(os.environ.get("PASTEX_VALIDATION_OUT", tmp_path))
-    out = []
-    for seed in SEEDS:
-        d = root / f"die_{name}_{seed}"
-        if not (d / "summary.json").is_file():
-            case = root / f"die_{name}_{seed}.toml"
-            case.parent.mkdir(parents=True, exist_ok=True)
-            case.write_text(_case(seed, coupling))
-            assert main(["run", str(case), "--out", str(d), "--quiet", "--overwrite"]) == 0
-        out.append(json.loads((d / "summary.json").read_text()))
-    return out
+    return [_run_cached(root, f"die_{name}_{seed}", _case(seed, coupling))[1] for seed in SEEDS]
 
 
 def _band(values):
@@ -98,14 +100,8 @@ def test_very_small_permeability_keeps_the_extrudate_composition(tmp_path):
     report = {"seeds": {}}
     diffs = []
     for seed in SEEDS:
-        d = root / f"die_small_k_{seed}"
-        if not (d / "summary.json").is_file():
-            case = root / f"die_small_k_{seed}.toml"
-            case.parent.mkdir(parents=True, exist_ok=True)
-            case.write_text(derived_case(ROOT / "examples" / "coupled_die.toml", seed=seed,
-                                         **LONG_BILLET))
-            assert main(["run", str(case), "--out", str(d), "--quiet", "--overwrite"]) == 0
-        s = json.loads((d / "summary.json").read_text())
+        d, s = _run_cached(root, f"die_small_k_{seed}", derived_case(
+            ROOT / "examples" / "coupled_die.toml", seed=seed, **LONG_BILLET))
         # the issue's measure: accumulated from the start over >= 10 W; also
         # the same after the first 2 W (the die land's looser initial fill)
         phi_out, extruded = extrudate_window(d, width, depth, 0.0, WINDOW_W * width)
