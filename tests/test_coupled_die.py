@@ -86,3 +86,27 @@ def test_force_drive_brings_fluid_with_the_inserted_paste(tmp_path):
     # fluid enters with the inserted paste at the fill fraction's composition
     solid_in = sum(float(r["solid_in"]) for r in rows)
     assert s["fluid_injected_total"] == pytest.approx(solid_in * (1 - 0.58) / 0.58, rel=1e-9)
+
+
+def test_summary_reports_the_migration_number(coupled):
+    # Pi = k P / (mu V L) with k = Kozeny-Carman at the mapped billet phi,
+    # P the ram pressure, V the ram velocity, L the billet's length
+    import tomllib
+
+    from pastex.coupling.coupler import paste_sauter_diameter
+    from pastex.scenes import load_case
+    from pastex.solvers.permeability import KozenyCarman
+
+    paste = load_case(data=tomllib.loads(CASE))[1].paste
+    s = json.loads((coupled / "summary.json").read_text())
+    d_s = paste_sauter_diameter(paste.diameters, paste.small_share, paste.basis)
+    k = float(KozenyCarman(d_s)(np.array([s["billet_volume_fraction_mapped"]]))[0])
+    assert s["migration_permeability"] == pytest.approx(k, rel=1e-12)
+    assert s["migration_pressure"] == s["ram_pressure"]
+    assert s["migration_velocity"] == 0.2 and s["migration_viscosity"] == 0.05
+    # the billet: from the compacted ram face (back_wall_x) to the die entry
+    # at x = barrel_length
+    assert s["migration_length"] == pytest.approx(s["barrel_length"] - s["back_wall_x"],
+                                                  rel=1e-12)
+    assert s["migration_number"] == pytest.approx(
+        k * s["ram_pressure"] / (0.05 * 0.2 * s["migration_length"]), rel=1e-12)

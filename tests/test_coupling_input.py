@@ -77,3 +77,24 @@ def test_advise_recommends_the_unfelt_filter_at_very_small_k(tmp_path, capsys):
         advice = _json.loads(capsys.readouterr().out)
         # the lagged limit scales with k: ~16 steps at scale 1, ~0.16 at 0.01
         assert ("unfelt_filter = 1" in advice["warnings"]) is warned, (scale, filt, advice)
+
+
+def test_advise_estimates_the_migration_number(tmp_path, capsys):
+    import json as _json
+    from pathlib import Path
+
+    from pastex.case import derived_case
+
+    example = Path(__file__).resolve().parent.parent / "examples" / "coupled_small_die.toml"
+    pis = {}
+    for scale in (1.0, 0.01):
+        case = tmp_path / f"k{scale}.toml"
+        case.write_text(derived_case(example, coupling={"permeability_scale": scale}))
+        assert main(["advise", str(case), "--json"]) == 0
+        a = _json.loads(capsys.readouterr().out)
+        pis[scale] = a["migration_number_estimate"]
+        assert a["migration_number_estimate"] == pytest.approx(
+            a["migration_permeability_estimate"] * a["migration_pressure_estimate"]
+            / (a["migration_viscosity_estimate"] * a["migration_velocity_estimate"]
+               * a["migration_length_estimate"]), rel=1e-12)
+    assert pis[0.01] == pytest.approx(0.01 * pis[1.0], rel=1e-12)     # Pi is linear in k

@@ -54,7 +54,8 @@ from pastex.solvers.darcy import DarcySolver, FixedPressure, NoFlux
 from pastex.solvers.permeability import ConstantPermeability, KozenyCarman
 
 __all__ = ["PoreCoupler", "NullCoupler", "MovingBoundary", "sauter_diameter",
-           "paste_sauter_diameter", "lagged_interval_limit", "interval_totals"]
+           "paste_sauter_diameter", "lagged_interval_limit", "interval_totals",
+           "migration_number"]
 
 FIX_ID = "pastex_pore"
 #: volume fractions are clamped into this range before k(phi) (empty cells)
@@ -132,6 +133,22 @@ def permeability_model(settings, sauter: float):
     else:
         base = KozenyCarman(sauter)
     return ScaledPermeability(base, settings.permeability_scale)
+
+
+def migration_number(settings, *, volume_fraction, sauter, pressure, viscosity, velocity,
+                     length) -> dict:
+    """Pi = k P / (mu V L): the drainage velocity over the paste velocity (DESIGN section 4).
+
+    Pi << 1: undrained, the paste keeps its composition; Pi >~ 1: the liquid
+    migrates. Returns Pi and its ingredients: k [d^2] from the case's
+    permeability model at ``volume_fraction``, P [force/d^2], mu
+    [force time/d^2], V [d/time], L [d].
+    """
+    k = float(permeability_model(settings, sauter)(np.array([volume_fraction]))[0])
+    pi = k * pressure / (viscosity * velocity * length) if velocity and length else math.nan
+    return {"migration_number": pi, "migration_permeability": k,
+            "migration_pressure": pressure, "migration_viscosity": viscosity,
+            "migration_velocity": velocity, "migration_length": length}
 
 
 def lagged_interval_limit(settings, *, density, volume_fraction, viscosity, dt,

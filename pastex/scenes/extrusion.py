@@ -279,6 +279,16 @@ def advise(case: ExtrusionCase) -> dict:
         coupling.update(coupling_scheme=cpl.scheme, coupling_interval=cpl.interval,
                         pressure_cell_size=cpl.resolved_cell_size(case.die.cell_size),
                         lagged_interval_limit=limit)
+        # Pi before the run: P from the assumed paste viscosity 600 eta_f at
+        # the rate estimate (the force drive's own pressure where there is one)
+        rate = characteristic_rate(case)
+        v_barrel = 0.5 * rate * g.die_width / g.contraction_ratio
+        if case.drive.kind == "ram":
+            p_est, v = _ETA_R_GUESS * case.lubrication.viscosity * rate, case.drive.ram_velocity
+        else:
+            p_est, v = _ETA_R_GUESS * case.lubrication.viscosity * rate, v_barrel
+        mig = _migration_inputs(case, p_est, v, g.barrel_length, case.paste.fill_fraction)
+        coupling.update({f"{k}_estimate": x for k, x in mig.items()})
         if cpl.scheme == "lagged" and cpl.interval > limit:
             warnings.append(f"coupling.interval = {cpl.interval} is above the lagged scheme's "
                             f"stability limit (~{limit:.3g} steps, N dt < 2 rho_p phi k/mu at "
@@ -923,6 +933,18 @@ class ExtrusionRun:
         self.eng.close()
         return summary
 
+    def _migration(self, out) -> dict:
+        """Pi = k P/(mu V L) of the run: k at the mapped billet phi, P the ram (or
+        drive) pressure, V the ram (or barrel) velocity, L the billet's length."""
+        case, g = self.case, self.geom
+        if case.drive.kind == "ram":
+            pressure, velocity = out["ram_pressure"], case.drive.ram_velocity
+        else:
+            pressure = out["drive_force"] / (g.barrel_width * g.depth)
+            velocity = out["barrel_velocity"]
+        return _migration_inputs(case, pressure, velocity, g.x_entry - self.x_back,
+                                 out["billet_volume_fraction_mapped"])
+
     def _x_start(self, t):
         if self.case.drive.kind == "force":
             return self.x_back + self.case.insertion_length
@@ -1011,6 +1033,8 @@ class ExtrusionRun:
             out["ram_velocity"] = case.drive.ram_velocity
         else:
             out["drive_force"] = float(np.mean([r["drive_force"] for r in win]))
+        if self.coupler.enabled:
+            out.update(self._migration(out))
         out.update({"n_particles": int(rows[-1]["particles"]), "steps": steps,
                     "time_step": plan.dt, "density": plan.density, "duration": rows[-1]["time"],
                     "characteristic_rate_estimate": characteristic_rate(case),
@@ -1021,6 +1045,16 @@ class ExtrusionRun:
                     "lubrication_velocity": case.lubrication.velocity,
                     "h_min": case.lubrication.h_min})
         return out
+
+
+def _migration_inputs(case: ExtrusionCase, pressure, velocity, length, phi) -> dict:
+    from pastex.coupling.coupler import migration_number, paste_sauter_diameter
+
+    p = case.paste
+    return migration_number(case.coupling, volume_fraction=phi,
+                            sauter=paste_sauter_diameter(p.diameters, p.small_share, p.basis),
+                            pressure=pressure, viscosity=case.lubrication.viscosity,
+                            velocity=velocity, length=length)
 
 
 def _half_drift(x: np.ndarray, blocks: int):
