@@ -55,7 +55,7 @@ from pastex.solvers.permeability import ConstantPermeability, KozenyCarman
 
 __all__ = ["PoreCoupler", "NullCoupler", "MovingBoundary", "sauter_diameter",
            "paste_sauter_diameter", "lagged_interval_limit", "interval_totals",
-           "migration_number"]
+           "migration_number", "permeability_at"]
 
 FIX_ID = "pastex_pore"
 #: volume fractions are clamped into this range before k(phi) (empty cells)
@@ -135,6 +135,11 @@ def permeability_model(settings, sauter: float):
     return ScaledPermeability(base, settings.permeability_scale)
 
 
+def permeability_at(settings, sauter: float, volume_fraction: float) -> float:
+    """k [d^2] of the case's permeability model at one volume fraction."""
+    return float(permeability_model(settings, sauter)(np.array([volume_fraction]))[0])
+
+
 def migration_number(settings, *, volume_fraction, sauter, pressure, viscosity, velocity,
                      length) -> dict:
     """Pi = k P / (mu V L): the drainage velocity over the paste velocity (DESIGN section 4).
@@ -144,7 +149,7 @@ def migration_number(settings, *, volume_fraction, sauter, pressure, viscosity, 
     permeability model at ``volume_fraction``, P [force/d^2], mu
     [force time/d^2], V [d/time], L [d].
     """
-    k = float(permeability_model(settings, sauter)(np.array([volume_fraction]))[0])
+    k = permeability_at(settings, sauter, volume_fraction)
     pi = k * pressure / (viscosity * velocity * length) if velocity and length else math.nan
     return {"migration_number": pi, "migration_permeability": k,
             "migration_pressure": pressure, "migration_viscosity": viscosity,
@@ -159,7 +164,7 @@ def lagged_interval_limit(settings, *, density, volume_fraction, viscosity, dt,
     phi k / mu (docs/coupling.md; the stability map follows it), with k from
     the case's permeability model at ``volume_fraction``.
     """
-    k = float(permeability_model(settings, sauter)(np.array([volume_fraction]))[0])
+    k = permeability_at(settings, sauter, volume_fraction)
     return 2.0 * density * volume_fraction * k / (viscosity * dt)
 
 
@@ -289,11 +294,10 @@ class PoreCoupler:
         solver = "lu" if self.map.n_cells <= DIRECT_MAX_CELLS else "auto"
         self.solver = DarcySolver(mesh, self.mu, self.permeability, storage=storage,
                                   boundaries=boundaries, linear_solver=solver)
+        #: implicit scheme: the particles' felt response A_G on the solver's domain
         self.corrector = None
         if settings.scheme == "implicit" and settings.mobility_factor > 0:
-            self.corrector = DarcySolver(mesh, self.mu, self.permeability,
-                                         boundaries=boundaries, linear_solver=solver)
-            self._felt = GradientMobility(self.solver)
+            self.corrector = GradientMobility(self.solver)
         self.boundaries = dict(boundaries)
         self.rows: list[dict] = []
         self._since = 0
@@ -655,37 +659,39 @@ class PoreCoupler:
         docs/coupling.md: without the prediction the particles' inertia makes
         the correction overshoot, growing by sqrt(2) a step.
         """
-        c = self.corrector
-        c.set_active(active, ram=None if self.moving is None else self.moving.condition())
-        if self.moving is not None:
-            self._ram_distance(c, float(self.moving.position()))
+        s = self.solver                 # its domain and ram face are this step's already
         p_old = np.where(active, p_old, 0.0)
         prev = self._source_prev
         lag, response = self._response(T)
         predicted = source if prev is None else source + lag * (source - prev)
-        a_k = self.solver._matrix
-        residual = a_k @ (p_star - p_old) + \
-            self.solver.cell_volumes * np.where(active, predicted - source, 0.0)
+        residual = s._matrix @ (p_star - p_old) + \
+            s.cell_volumes * np.where(active, predicted - source, 0.0)
         effect = self._effect_prev
         if effect is not None and prev is not None:
             # the last correction acted for one interval only: half of its
             # velocity change is not in s_n yet (a_n T = du + dg_n T/(2 rho))
             residual = residual - 0.5 * lag * np.where(active, effect, 0.0)
-        k = self.solver._solution["k"]          # this step's k(phi), already clamped
+        k = s._solution["k"]            # this step's k(phi), already clamped
         mobility = self.settings.mobility_factor * response / (self.density * phi_k)
         n = self.map.n_cells
-        slope = -self.solver.storage / T if self._storage_scale else np.zeros(n)
-        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-            a_total = c._assemble(np.where(active, k + self.mu * mobility, 1.0), np.zeros(n),
-                                  slope, np.zeros(n))[0]
-        a_felt = self._felt.operator(mobility)
-        # D p_old = (A_2 - A_G) p_old, with A_2 = a_total - A_k
-        solve = c.factorized(a_total)
+        zero = np.zeros(n)
+        slope = -s.storage / T if self._storage_scale else zero
+
+        def assemble(conductance_k):     # homogeneous problem, storage as a slope
+            with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+                return s._assemble(np.where(active, conductance_k, 1.0), zero, slope, zero)[0]
+
+        a_total = assemble(k + self.mu * mobility)          # A = A_k + A_2
+        a_felt = self.corrector.operator(mobility)          # A_G
+        solve = s.factorized(a_total)
         m = self.settings.unfelt_filter
         if m > 0:
-            # D_m p_old = D (A^-1 D)^(m-1) p_old with D = A_2 - A_G, A = A_k + A_2:
-            # per mode r^m times D, r = d/(a_k + a_2) in [0, 1] (1 for the
-            # odd-even mode, ~(kappa h)^2/4 for smooth ones)
+            # D_m p_old = D (A^-1 D)^(m-1) p_old with D = A_2 - A_G = A - A_k - A_G
+            # (A_k without the cavitation penalty of p*'s solve): per mode r^m
+            # times D, r = d/(a_k + a_2) in [0, 1] (1 for the odd-even mode,
+            # ~(kappa h)^2/4 for smooth ones)
+            a_k = assemble(k)
+
             def unfelt(v):
                 return a_total @ v - a_k @ v - a_felt @ v
 

@@ -407,14 +407,14 @@ class ColumnSimulation:
         return summary
 
     def _summary(self, rows, face0) -> dict:
-        from pastex.coupling.coupler import paste_sauter_diameter, permeability_model
+        from pastex.coupling.coupler import paste_sauter_diameter, permeability_at
 
         case, c = self.case, self.case.column
         final = rows[-1]["settlement"]
         phi = rows[-1]["volume_fraction"]
         p = case.paste
         sauter = paste_sauter_diameter(p.diameters, p.small_share, p.basis)
-        k = float(permeability_model(case.coupling, sauter)(np.array([phi]))[0])
+        k = permeability_at(case.coupling, sauter, phi)
         e_oed = c.load * face0 / final if final > 0 else math.nan
         out = {"scene": "column", "title": case.title, "layer_height": face0,
                "load": c.load, "preload": c.preload, "final_settlement": final,

@@ -282,11 +282,9 @@ def advise(case: ExtrusionCase) -> dict:
         # Pi before the run: P from the assumed paste viscosity 600 eta_f at
         # the rate estimate (the force drive's own pressure where there is one)
         rate = characteristic_rate(case)
-        v_barrel = 0.5 * rate * g.die_width / g.contraction_ratio
-        if case.drive.kind == "ram":
-            p_est, v = _ETA_R_GUESS * case.lubrication.viscosity * rate, case.drive.ram_velocity
-        else:
-            p_est, v = _ETA_R_GUESS * case.lubrication.viscosity * rate, v_barrel
+        p_est = _ETA_R_GUESS * case.lubrication.viscosity * rate
+        v = (case.drive.ram_velocity if case.drive.kind == "ram"
+             else 0.5 * rate * g.die_width / g.contraction_ratio)     # the barrel's
         mig = _migration_inputs(case, p_est, v, g.barrel_length, case.paste.fill_fraction)
         coupling.update({f"{k}_estimate": x for k, x in mig.items()})
         if cpl.scheme == "lagged" and cpl.interval > limit:

@@ -107,21 +107,6 @@ def band_layout(pattern, max_work=None):
             "at": (r[lower] - c[lower], c[lower]), "n": n}
 
 
-def solve_band(layout, matrix, rhs):
-    """Banded Cholesky solve of a CSR matrix on ``layout``'s pattern; None if not SPD."""
-    from scipy.linalg import LinAlgError, solveh_banded
-
-    ab = np.zeros((layout["width"] + 1, layout["n"]))
-    ab[layout["at"]] = matrix.data[layout["slots"]]
-    try:
-        x = solveh_banded(ab, rhs[layout["order"]], lower=True, check_finite=False)
-    except LinAlgError:
-        return None
-    out = np.empty_like(x)
-    out[layout["order"]] = x
-    return out
-
-
 def factor_band(layout, matrix):
     """Banded Cholesky factor on ``layout``'s pattern: ``solve(rhs)``, or None if not SPD."""
     from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
@@ -371,6 +356,8 @@ class DarcySolver:
                 MeshConsistencyWarning, stacklevel=2)
 
         self.boundary_faces = dict(self._fipy.boundaries)
+        #: incremented whenever the active region or the boundary kinds change
+        self.domain_version = 0
         self._setup_boundaries({"outlet": FixedPressure(0.0)}
                                if boundaries is None else boundaries)
 
@@ -404,8 +391,6 @@ class DarcySolver:
         if len(self._perm) != len(rows):
             raise InputError("mesh has two faces between the same two cells")
         self._band = band_layout(order)
-        #: incremented whenever the active region or the boundary kinds change
-        self.domain_version = 0
 
         self._tree = None
         self._loc = None
@@ -420,7 +405,7 @@ class DarcySolver:
     def _setup_boundaries(self, boundaries):
         """Per-exterior-face condition kind and values."""
         self._anchored_ok = False
-        self.domain_version = getattr(self, "domain_version", 0) + 1
+        self.domain_version += 1
         names = sorted(self.boundary_faces)
         listing = ", ".join(names) if names else "(none)"
         nf = len(self.face_areas)
@@ -521,7 +506,7 @@ class DarcySolver:
         self._solution = None
         self._pieces = None
         self._anchored_ok = False
-        self.domain_version = getattr(self, "domain_version", 0) + 1
+        self.domain_version += 1
         self.pressure = np.where(mask, self.pressure, 0.0)
 
     def set_ram_distance(self, distance):
@@ -826,13 +811,7 @@ class DarcySolver:
         if method == "auto":
             method = "direct" if self.n_cells <= _LU_MAX_CELLS else "amg"
         if method == "lu":
-            if self._band is not None:
-                x = solve_band(self._band, matrix, rhs)
-                if x is not None:
-                    return x
-            lu = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A",
-                           diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-            return lu.solve(rhs)
+            return self.factorized(matrix)(rhs)
         pc = self._precond
         if pc is not None and pc["method"] != method:
             pc = None
