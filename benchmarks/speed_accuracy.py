@@ -114,6 +114,7 @@ def plot(points, path):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401 - matplotlib.ticker below
 
     fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.2))
     for ax, problem, label in ((axes[0], "terzaghi", "error against Terzaghi's series"),
@@ -126,8 +127,10 @@ def plot(points, path):
                       "s" if p["scheme"] == "implicit" else "o",
                       color="C3" if key == DEFAULT else ("C0" if p["scheme"] == "implicit"
                                                          else "C1"), ms=7)
-            ax.annotate(f"{p['scheme'][0]} N{p['interval']} h{p['cell_size']:g}",
-                        (p["wall_time_s"], max(p["error"], 1e-4)), fontsize=7,
+            tag = f"{p['scheme'][0]} N{p['interval']} h{p['cell_size']:g}"
+            if p["error"] == 0:
+                tag += " = ref. (0)"
+            ax.annotate(tag, (p["wall_time_s"], max(p["error"], 1e-4)), fontsize=7,
                         xytext=(3, 3), textcoords="offset points")
         front = sorted(sel, key=lambda p: p["wall_time_s"])
         best, line = float("inf"), []
@@ -138,6 +141,10 @@ def plot(points, path):
         if line:
             ax.loglog([p["wall_time_s"] for p in line], [max(p["error"], 1e-4) for p in line],
                       "k--", lw=0.8, label="Pareto front")
+        # wall times span about a decade: label 1, 2, 5 x 10^n, no minor labels
+        ax.xaxis.set_major_locator(matplotlib.ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel("production wall time [s]")
         ax.set_ylabel(label)
         ax.set_title(problem + " (square: implicit, circle: lagged; red: default)", fontsize=9)
