@@ -281,7 +281,8 @@ class DarcySolver:
         p at t = 0 [pressure], used by the first time step when S > 0.
     linear_solver : {"auto", "direct", "amg", "lu", "fipy"}, optional
         "auto": LU-preconditioned CG up to 4e5 cells, AMG above; "lu": a
-        fresh sparse factorisation every call (small meshes);
+        fresh factorisation every call, banded Cholesky where the band is
+        narrow, else sparse LU (small meshes);
         "fipy": FiPy's terms and default solver (reference, slower).
     rtol : float, optional
         Relative residual of the iterative solve, ||b - A p|| / ||b||.
