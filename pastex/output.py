@@ -84,6 +84,21 @@ def write_csv(path, rows: list[dict]) -> None:
             w.writerow({k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in r.items()})
 
 
+def write_pvd(path, frames) -> None:
+    """Write a ParaView collection of ``(time, file name)`` frames.
+
+    The file names are relative to the collection's directory; ParaView
+    then plays the frames at their simulated times.
+    """
+    lines = ['<?xml version="1.0"?>',
+             '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
+             "  <Collection>"]
+    lines += [f'    <DataSet timestep="{t:.10g}" group="" part="0" file="{name}"/>'
+              for t, name in frames]
+    lines += ["  </Collection>", "</VTKFile>"]
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
 class Progress:
     """A one-line progress bar with ETA on stderr (silent when ``quiet``).
 

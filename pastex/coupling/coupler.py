@@ -6,7 +6,9 @@ particle-mesh mapping, the pressure solve (:class:`~pastex.solvers.darcy.DarcySo
 and the force exchange (a LAMMPS ``fix external pf/array``, added to the
 particles every DEM step). With the coupling off the scene uses
 :class:`NullCoupler`, whose ``advance`` only runs LAMMPS: the uncoupled
-baseline.
+baseline; a ``passive`` PoreCoupler runs that baseline unchanged and only
+measures what its implicit fluid does (the composition of the extrudate, the
+fluid the baseline creates or destroys).
 
 One coupling step, every ``interval`` = N DEM steps (interval T = N dt), in order:
 
@@ -258,6 +260,15 @@ class PoreCoupler:
         Their atom types.
     inserted_fraction : float
         Volume fraction of inserted paste (fluid enters with it).
+    damping_time : float, optional
+        Velocity relaxation time of a background drag on the particles
+        [time] (the implicit scheme's response).
+    passive : bool
+        Track the fluid of the uncoupled model: map the particles and account
+        for the fluid that moves with them, but solve no pressure and apply
+        no drag. The balance error of each step is then the fluid the
+        uncoupled model creates (or destroys) as the paste dilates (or
+        compacts); the particles run exactly as in the baseline.
     """
 
     enabled = True
@@ -265,8 +276,9 @@ class PoreCoupler:
     def __init__(self, engine, mesh, settings, *, viscosity, density, dt, depth,
                  kernel_width, sauter, boundaries, open_boundaries=(), open_region=None,
                  periodic_x=False, moving=None, group="pastex_paste", types=(1, 2),
-                 inserted_fraction=None, damping_time=None):
+                 inserted_fraction=None, damping_time=None, passive=False):
         self.engine = engine
+        self.passive = bool(passive)
         self.settings = settings
         self.interval = int(settings.interval)
         if self.interval < 1:
@@ -296,7 +308,7 @@ class PoreCoupler:
                                   boundaries=boundaries, linear_solver=solver)
         #: implicit scheme: the particles' felt response A_G on the solver's domain
         self.corrector = None
-        if settings.scheme == "implicit" and settings.mobility_factor > 0:
+        if settings.scheme == "implicit" and settings.mobility_factor > 0 and not passive:
             self.corrector = GradientMobility(self.solver)
         self.boundaries = dict(boundaries)
         self.rows: list[dict] = []
@@ -320,8 +332,10 @@ class PoreCoupler:
                        "solid_out": 0.0}
         #: per open boundary, solid and fluid volume that left through it [d^3]
         self.extruded = {name: {"solid": 0.0, "fluid": 0.0} for name in self.open_boundaries}
-        engine.command(f"fix {FIX_ID} {group} external pf/array 1")
-        self._zero_forces()
+        self._vs = self._avail = None
+        if not self.passive:
+            engine.command(f"fix {FIX_ID} {group} external pf/array 1")
+            self._zero_forces()
 
     # ------------------------------------------------------------ geometry
     def _tables(self):
@@ -395,6 +409,8 @@ class PoreCoupler:
     def refresh(self) -> None:
         """Particles were inserted or removed: give each its current drag."""
         self._needs_setup = True
+        if self.passive:
+            return
         a = self._particles()
         weights = self.map.weights(a["x"], self.solver.active)
         self._set_forces(a, weights)
@@ -462,7 +478,9 @@ class PoreCoupler:
             self._last_active, self._last_vs = active, vs1
             self.initial = {"solid": vs1.copy(), "available": avail1.copy()}
             self._grad_over_phi[:] = 0.0
-            self._set_forces(a, w1)
+            self._vs, self._avail = vs1, avail1
+            if not self.passive:
+                self._set_forces(a, w1)
             return None
         ids0, x0, vol0, pos0 = prev
         T = self.interval * self.dt
@@ -504,41 +522,19 @@ class PoreCoupler:
         expelled = (vs1 - vs0) - (avail1 - avail0) + injected
         source = np.where(active, (expelled / T - adv_cell) / cell_vol, 0.0)
         phi_k = np.clip(np.where(active, phi, 0.5), *_PHI_RANGE)
-        t0 = time.perf_counter()
-        its0 = self.solver.stats["iterations"]
-        p_old = self._applied.copy()
-        if self._storage_scale:
-            self.solver.storage = self._storage_scale * (1.0 - phi_k)
-        p_star, cav = self._solve(phi_k, source, T)
-        t_balance = time.perf_counter()
-        balance = self.solver.volume_balance()
         names = list(self.boundaries) + (["ram"] if self.moving is not None else [])
-        flows = {name: q * self.depth * T
-                 for name, q in self.solver.boundary_flows(names).items()}
+        its0 = self.solver.stats["iterations"]
+        if self.passive:
+            # the uncoupled model: the fluid moves with the solid only
+            applied, cav, darcy_out, solve_time = np.zeros(self.map.n_cells), 0.0, 0.0, 0.0
+            flows = {name: 0.0 for name in names}
+            force = np.zeros((len(a["id"]), 2))
+        else:
+            applied, cav, darcy_out, flows, solve_time, force = self._pore_step(
+                a, w1, vs1, phi_k, active, source, T, names)
         for name in self.open_boundaries:       # fluid leaving with the paste too
             flows[name] = flows.get(name, 0.0) + adv_by_open[name] * T
-        darcy_out = balance["outflow"] * self.depth * T
-        balance_time = time.perf_counter() - t_balance
-        applied = p_star
-        if self.corrector is not None:
-            applied = self._correct(phi_k, active, p_star, p_old, source, T)
-        solve_time = time.perf_counter() - t0 - balance_time
-        self._source_prev = np.where(active, source, 0.0)
-        if self.settings.cavitation_pressure is not None:
-            applied = np.maximum(applied, self.settings.cavitation_pressure)
-        applied = np.where(active, applied, 0.0)
-        self._applied = applied
-        self.solver.set_pressure(applied)
-        grad = self.solver.gradient()
-        # F_i = -V_i sum_c w_ic grad p_c / phi_c with phi_c = V_s / V_cell (the
-        # whole cell, also where a ram or piston covers part of it): the
-        # Green-Gauss gradient spans the whole cell, the pressure drop to the
-        # face acts on the paste in front of the face, and the total drag
-        # equals the boundary integral of p n exactly
-        phi_cell = vs1 / cell_vol
-        self._grad_over_phi = _ratio(grad, phi_cell[:, None], (phi_cell[:, None] > 0)
-                                     & active[:, None])
-        force = self._set_forces(a, w1)
+        self._vs, self._avail = vs1, avail1
         # in - out - change of pore volume (all [d^3] over the interval)
         pore1 = float((avail1 - vs1)[active].sum())
         pore0 = float((avail0 - vs0)[active].sum())
@@ -577,6 +573,46 @@ class PoreCoupler:
                             "use coupling.scheme = 'implicit' or a shorter coupling.interval")
         self.rows.append(row)
         return row
+
+    def _pore_step(self, a, w1, vs1, phi_k, active, source, T, names):
+        """Solve, correct and apply the pore pressure of one coupling step.
+
+        Returns the applied pressure, the cavitated volume [d^3], the Darcy
+        outflow [d^3], the Darcy flow through each named boundary [d^3],
+        the solve time [s] and the drag on each particle.
+        """
+        t0 = time.perf_counter()
+        p_old = self._applied.copy()
+        if self._storage_scale:
+            self.solver.storage = self._storage_scale * (1.0 - phi_k)
+        p_star, cav = self._solve(phi_k, source, T)
+        t_balance = time.perf_counter()
+        balance = self.solver.volume_balance()
+        flows = {name: q * self.depth * T
+                 for name, q in self.solver.boundary_flows(names).items()}
+        darcy_out = balance["outflow"] * self.depth * T
+        balance_time = time.perf_counter() - t_balance
+        applied = p_star
+        if self.corrector is not None:
+            applied = self._correct(phi_k, active, p_star, p_old, source, T)
+        solve_time = time.perf_counter() - t0 - balance_time
+        self._source_prev = np.where(active, source, 0.0)
+        if self.settings.cavitation_pressure is not None:
+            applied = np.maximum(applied, self.settings.cavitation_pressure)
+        applied = np.where(active, applied, 0.0)
+        self._applied = applied
+        self.solver.set_pressure(applied)
+        grad = self.solver.gradient()
+        # F_i = -V_i sum_c w_ic grad p_c / phi_c with phi_c = V_s / V_cell (the
+        # whole cell, also where a ram or piston covers part of it): the
+        # Green-Gauss gradient spans the whole cell, the pressure drop to the
+        # face acts on the paste in front of the face, and the total drag
+        # equals the boundary integral of p n exactly
+        phi_cell = vs1 / self.map.cell_volumes
+        self._grad_over_phi = _ratio(grad, phi_cell[:, None], (phi_cell[:, None] > 0)
+                                     & active[:, None])
+        force = self._set_forces(a, w1)
+        return applied, cav, darcy_out, flows, solve_time, force
 
     def _advective(self, phi, u_s, active):
         """Fluid carried with the solid: per cell net outflow, and out per open boundary [d^3/time]."""
@@ -749,6 +785,13 @@ class PoreCoupler:
         avail = float(self.initial["available"][cells].sum())
         return float(self.initial["solid"][cells].sum()) / avail if avail > 0 else math.nan
 
+    def current_volume_fraction(self, cells) -> float:
+        """Mapped volume fraction of a set of cells at the last coupling step [-]."""
+        if self._vs is None:
+            return math.nan
+        avail = float(self._avail[cells].sum())
+        return float(self._vs[cells].sum()) / avail if avail > 0 else math.nan
+
     def extruded_fraction(self, name="outlet") -> float:
         """Accumulated solid / (solid + fluid) volume through an open boundary [-]."""
         e = self.extruded.get(name)
@@ -759,6 +802,15 @@ class PoreCoupler:
     def summary(self) -> dict:
         """Run-level coupling facts for summary.json."""
         rows = self.rows
+        extruded = {f"extrudate_volume_fraction_{name}": self.extruded_fraction(name)
+                    for name in self.open_boundaries}
+        if self.passive:
+            # what the uncoupled model does to the fluid it does not conserve
+            return {"coupling": False, "fluid_tracked": True, "coupling_steps": len(rows),
+                    "fluid_out_total": self.totals["fluid_out"],
+                    "fluid_injected_total": self.totals["fluid_injected"],
+                    "solid_out_total": self.totals["solid_out"],
+                    "fluid_created_total": self.cumulative_error, **extruded}
         err = [abs(r["balance_error_relative"]) for r in rows]
         return {"coupling": True, "coupling_scheme": self.settings.scheme,
                 "coupling_interval": self.interval, "coupling_steps": len(rows),
@@ -769,7 +821,6 @@ class PoreCoupler:
                 "fluid_injected_total": self.totals["fluid_injected"],
                 "cavitated_volume_total": self.totals["cavitated"],
                 "solid_out_total": self.totals["solid_out"],
-                **{f"extrudate_volume_fraction_{name}": self.extruded_fraction(name)
-                   for name in self.open_boundaries},
+                **extruded,
                 "pressure_solver_time_s": float(sum(r["solver_time_s"] for r in rows)),
                 "pressure_solver_iterations": int(sum(r["solver_iterations"] for r in rows))}

@@ -9,6 +9,7 @@ from pastex.errors import InputError
 
 SCHEMES = ("implicit", "lagged")
 PERMEABILITY_MODELS = ("kozeny_carman", "constant")
+OUTLETS = ("seepage", "reservoir")
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,10 @@ class CouplingSection:
                                       lo_open=True)
     permeability_value: float | None = param(None, "d^2", "k of the constant model", lo=0,
                                              lo_open=True, optional=True)
+    outlet: str = param("seepage", "-", "die exit: seepage (a surface to air: fluid seeps out "
+                        "at p = 0, none is drawn in; suction inside closes the face) or "
+                        "reservoir (p = 0 fixed: a liquid bath that also feeds a paste in "
+                        "suction)", choices=OUTLETS)
     ram_drained: bool = param(False, "-", "ram (or piston) face drained (p = 0) instead of "
                               "impermeable")
     mobility_factor: float = param(1.0, "-", "implicit scheme: multiplier on the estimated "
@@ -50,6 +55,11 @@ class CouplingSection:
                                "that damps pressure modes the particles cannot feel; 0 off, "
                                "1 strongest: use 1 at very small k, where cell-scale noise "
                                "piles up on long runs (docs/coupling.md)", lo=0)
+
+    track_fluid: bool = param(False, "-", "with enabled = false: map the particles every "
+                              "interval and account for the fluid that moves with them (no "
+                              "pore pressure, no drag): the baseline's extrudate composition "
+                              "and the fluid it does not conserve (docs/phase-migration.md)")
 
     def validate(self, prefix):
         if self.cavitation_pressure is not None and self.cavitation_pressure > 0:

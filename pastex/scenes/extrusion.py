@@ -165,7 +165,7 @@ class ExtrusionCase:
     def validate(self):
         g = self.die.geometry()
         g.validate("die", largest=self.paste.diameters[1])
-        if self.coupling.enabled:
+        if self.coupling.enabled or self.coupling.track_fluid:
             self.coupling.resolved_kernel_width(self.die.cell_size, self.paste.diameters[1])
             h = self.coupling.resolved_cell_size(self.die.cell_size)
             if h > 0.5 * g.die_width:
@@ -473,7 +473,7 @@ class ExtrusionRun:
         self.locator = KernelMap(self.mesh, max(2.0 * case.die.cell_size, largest),
                                  depth=g.depth, open_region=lambda x, y: x > g.x_exit)
         half = 0.5 * self.locator.kernel_width
-        if case.coupling.enabled:
+        if case.coupling.enabled or case.coupling.track_fluid:
             half = max(half, 0.5 * case.coupling.resolved_kernel_width(case.die.cell_size,
                                                                        largest))
         #: particles are removed once their kernel has left the die exit
@@ -487,6 +487,8 @@ class ExtrusionRun:
         self.next_id = 1
         self._ran = False
         self.x_back = 0.0
+        self.tracks = False
+        self._frames: dict[str, list] = {}
 
     # -- regions -------------------------------------------------------------
     def _regions(self):
@@ -550,6 +552,7 @@ class ExtrusionRun:
         production force field (contacts + lubrication) switched on. For the
         force drive the plate then stays at x = 0 as the back wall.
         """
+        from pastex.coupling.coupler import PoreCoupler
         from pastex.engine.engine import ParticleEngine
 
         case, g = self.case, self.geom
@@ -622,6 +625,10 @@ class ExtrusionRun:
 
             eng.command(f"compute pastex_sh pastex_paste {HYDRO_STRESS_COMPUTE}")
         self.coupler = self._coupler()
+        #: the coupler maps the paste and accounts for its fluid (coupled or tracked)
+        self.tracks = isinstance(self.coupler, PoreCoupler)
+        if self.tracks:
+            self.barrel_cells = self.coupler.map.centers[:, 0] < g.x_entry
         if case.drive.kind == "force":
             eng.commands([
                 f"region pastex_ins block {xlo:.17g} {self.x_back + self.case.insertion_length:.17g} "
@@ -638,11 +645,11 @@ class ExtrusionRun:
         """The pore-pressure coupler (or the uncoupled baseline's stand-in)."""
         from pastex.coupling.coupler import (MovingBoundary, NullCoupler, PoreCoupler,
                                              paste_sauter_diameter)
-        from pastex.solvers.darcy import FixedPressure
+        from pastex.solvers.darcy import FixedPressure, SeepageFace
 
         case, g = self.case, self.geom
         cpl = case.coupling
-        if not cpl.enabled:
+        if not cpl.enabled and not cpl.track_fluid:
             return NullCoupler(self.eng)
         h = cpl.resolved_cell_size(case.die.cell_size)
         width = cpl.resolved_kernel_width(case.die.cell_size, self.diam[1])
@@ -659,9 +666,11 @@ class ExtrusionRun:
             self.eng, g.fluid_mesh(h), cpl, viscosity=case.lubrication.viscosity,
             density=self.plan.density, dt=self.plan.dt, depth=g.depth, kernel_width=width,
             sauter=paste_sauter_diameter(self.diam, case.paste.small_share, case.paste.basis),
-            boundaries={"outlet": FixedPressure(0.0)},
+            boundaries={"outlet": SeepageFace(0.0) if cpl.outlet == "seepage"
+                        else FixedPressure(0.0)},
             open_boundaries=("outlet",), open_region=lambda x, y: x > g.x_exit, moving=moving,
-            inserted_fraction=case.paste.fill_fraction if case.drive.kind == "force" else None)
+            inserted_fraction=case.paste.fill_fraction if case.drive.kind == "force" else None,
+            passive=not cpl.enabled)
 
     def _time(self) -> float:
         """Production time so far [time]."""
@@ -903,15 +912,16 @@ class ExtrusionRun:
                 row.update(ram_displacement=case.drive.ram_velocity * t, ram_force=ram_force,
                            ram_force_particle=contact, ram_force_pore=pore,
                            ram_pressure=ram_force / ram_area)
-            if self.coupler.enabled:
+            if self.tracks:
                 row.update(interval_totals(self.coupler.rows[n_coupled:]))
                 n_coupled = len(self.coupler.rows)
+                row.update(self._extruded_row(row))
             row.update(self.velocities(f, x_start))
             row.update(self.pressure_drops(f, x_start))
             rows.append(row)
             if frame_every and (k + 1) % frame_every == 0:
                 frames += 1
-                self._write_fields(self.out / "fields" / f"fields_{frames:04d}.vtu", f)
+                self._write_frame(frames, t, f)
             prog.update(k + 1, f"t {t:.4g}  particles {row['particles']}")
         prog.close()
         fields = mean.fields(self.cell_volume)
@@ -924,9 +934,11 @@ class ExtrusionRun:
         summary["paste_particle_steps"] = float(sum(r["particles"] for r in rows)
                                                 * steps_per_interval)
         write_csv(self.out / "timeseries.csv", rows)
-        if self.coupler.enabled:
+        if self.tracks:
             write_csv(self.out / "coupling.csv", self.coupler.rows)
+        if self.coupler.enabled:
             self.coupler.solver.write(self.out / "fields" / "pore_pressure.vtu")
+        self._write_collections()
         write_json(self.out / "summary.json", summary)
         self.eng.close()
         return summary
@@ -947,6 +959,44 @@ class ExtrusionRun:
         if self.case.drive.kind == "force":
             return self.x_back + self.case.insertion_length
         return self.x_back + self.case.drive.ram_velocity * t + 0.5
+
+    def _extruded_row(self, row) -> dict:
+        """Cumulative extrudate and what remains of the billet (tracked runs).
+
+        The volumes are the coupler's discrete balance: solid that left the
+        mesh through the outlet (its kernel share) and fluid through the
+        outlet (carried with the solid, plus Darcy flow when coupled) [d^3];
+        the extruded length is their sum over the die's cross-section [d].
+        """
+        c, g = self.coupler, self.geom
+        e = c.extruded["outlet"]
+        solid, fluid = e["solid"], e["fluid"]
+        ds, df = row.get("pore_solid_out", 0.0), row.get("pore_fluid_out_outlet", 0.0)
+        initial = float(c.initial["solid"].sum()) if c.initial is not None else math.nan
+        pore = (c._avail - c._vs)[c.solver.active]
+        return {"extruded_solid": solid, "extruded_fluid": fluid,
+                "extruded_length": (solid + fluid) / (g.die_width * g.depth),
+                "extruded_fraction": solid / initial if initial > 0 else math.nan,
+                "extrudate_volume_fraction_interval": ds / (ds + df) if ds + df > 0 else math.nan,
+                "billet_volume_fraction_mapped": c.current_volume_fraction(self.barrel_cells),
+                "solid_remaining": float(c._vs.sum()), "fluid_remaining": float(pore.sum())}
+
+    def _write_frame(self, number, t, fields):
+        """One field frame: measurement fields and (coupled) the pore pressure."""
+        name = f"fields_{number:04d}.vtu"
+        self._write_fields(self.out / "fields" / name, fields)
+        self._frames.setdefault("fields", []).append((t, name))
+        if self.coupler.enabled and self.coupler.rows:
+            name = f"pore_pressure_{number:04d}.vtu"
+            self.coupler.solver.write(self.out / "fields" / name)
+            self._frames.setdefault("pore_pressure", []).append((t, name))
+
+    def _write_collections(self):
+        """ParaView collections (.pvd) of the frames with their times."""
+        from pastex.output import write_pvd
+
+        for kind, frames in self._frames.items():
+            write_pvd(self.out / "fields" / f"{kind}.pvd", frames)
 
     def _write_fields(self, path, fields):
         import meshio
@@ -1018,11 +1068,19 @@ class ExtrusionRun:
         p_die = out["pressure_drop_die"]
         out["viscous_number"] = eta * abs(gdot) / p_die if p_die and p_die > 0 else math.nan
         out.update(self.coupler.summary())
-        if self.coupler.enabled:
+        if self.tracks:
             # the billet as the coupling maps it (barrel cells), the reference
-            # for extrudate_volume_fraction_outlet
-            barrel = self.coupler.map.centers[:, 0] < g.x_entry
-            out["billet_volume_fraction_mapped"] = self.coupler.initial_volume_fraction(barrel)
+            # for extrudate_volume_fraction_outlet, and what is left of it
+            out["billet_volume_fraction_mapped"] = self.coupler.initial_volume_fraction(
+                self.barrel_cells)
+            last = self._extruded_row(rows[-1])
+            out["billet_volume_fraction_final"] = last["billet_volume_fraction_mapped"]
+            initial = self.coupler.initial
+            out["solid_initial"] = float(initial["solid"].sum())
+            out["fluid_initial"] = float((initial["available"] - initial["solid"]).sum())
+            for k in ("extruded_solid", "extruded_fluid", "extruded_length", "extruded_fraction",
+                      "solid_remaining", "fluid_remaining"):
+                out[k] = last[k]
         if case.drive.kind == "ram":
             out["ram_pressure"] = float(np.mean([r["ram_pressure"] for r in win]))
             out["ram_force"] = float(np.mean([r["ram_force"] for r in win]))

@@ -53,7 +53,7 @@ from pastex.errors import InputError, RunFailed
 from pastex.solvers.fipy_mesh import to_fipy_mesh
 from pastex.solvers.permeability import ConstantPermeability, KozenyCarman
 
-__all__ = ["DarcySolver", "FixedPressure", "NoFlux", "PrescribedFlux",
+__all__ = ["DarcySolver", "FixedPressure", "SeepageFace", "NoFlux", "PrescribedFlux",
            "PermeabilityClampWarning", "MeshConsistencyWarning", "KozenyCarman",
            "ConstantPermeability"]
 
@@ -241,7 +241,30 @@ class PrescribedFlux:
         return f"PrescribedFlux(flux_density={self.flux_density!r})"
 
 
+class SeepageFace(FixedPressure):
+    """A free surface to air: fluid seeps out at ``pressure``, none is drawn in.
+
+    The Signorini condition of a seepage face: on each face either the pore
+    pressure equals ``pressure`` and fluid flows out, or no fluid crosses
+    and the pressure inside is at or below it (menisci in the surface hold
+    the suction). The solve finds which faces are which (an active set: a
+    face is open while the pressure of its cell is above ``pressure``). A
+    die exit into air is one; a :class:`FixedPressure` exit is a reservoir
+    that also feeds fluid back into a paste in suction.
+
+    Parameters
+    ----------
+    pressure : float or callable, optional
+        p [pressure] of the surroundings (gauge); as in :class:`FixedPressure`.
+    """
+
+    def __repr__(self):
+        return f"SeepageFace({self.pressure!r})"
+
+
 _CONDITIONS = (FixedPressure, NoFlux, PrescribedFlux)
+#: rounds of the seepage faces' active set per solve (it settles in 1-3)
+_SEEPAGE_ROUNDS = 12
 _NOFLUX, _FIXED, _FLUX = 0, 1, 2
 
 
@@ -411,6 +434,8 @@ class DarcySolver:
         listing = ", ".join(names) if names else "(none)"
         nf = len(self.face_areas)
         self._kind = np.full(nf, _NOFLUX, dtype=np.int8)
+        #: faces of SeepageFace boundaries (open: _FIXED, closed: _NOFLUX)
+        self._seepage = np.zeros(nf, bool)
         self._p_b = np.zeros(nf)
         self._g_b = np.zeros(nf)
         owner = np.full(nf, -1, dtype=np.int64)
@@ -434,6 +459,7 @@ class DarcySolver:
             if isinstance(cond, FixedPressure):
                 self._kind[faces] = _FIXED
                 self._p_b[faces] = cond.values(x, y)
+                self._seepage[faces] = isinstance(cond, SeepageFace)
             elif isinstance(cond, PrescribedFlux):
                 self._kind[faces] = _FLUX
                 self._g_b[faces] = cond.values(x, y, self.face_areas[faces])
@@ -498,9 +524,7 @@ class DarcySolver:
         self._both_faces = fi[self._both_pos]
         ext = self._exterior
         self._ext_active = ext[mask[self._c1[ext]]]
-        kinds = self._kind[self._ext_active]
-        self._fixed_faces = self._ext_active[kinds == _FIXED]
-        self._flux_faces = self._ext_active[kinds == _FLUX]
+        self._face_sets()
         # Changing the domain changes the matrix structure: new
         # preconditioner; outputs of the last solve refer to the old domain.
         self._precond = None
@@ -509,6 +533,56 @@ class DarcySolver:
         self._anchored_ok = False
         self.domain_version += 1
         self.pressure = np.where(mask, self.pressure, 0.0)
+
+    def _face_sets(self):
+        """Active exterior faces by kind (after the domain or a seepage face changed)."""
+        kinds = self._kind[self._ext_active]
+        self._fixed_faces = self._ext_active[kinds == _FIXED]
+        self._flux_faces = self._ext_active[kinds == _FLUX]
+
+    def _update_seepage(self, pressure, transient=False, source_slope=None) -> bool:
+        """Open the seepage faces whose cell is above the outside pressure, close the rest.
+
+        Returns whether any face changed. An open face with its cell below
+        the outside pressure would draw fluid in; a closed one with its cell
+        above would hold fluid back at a pressure the surface cannot sustain.
+        If every face of a piece without another anchor would close, the
+        one nearest to opening stays open (the pressure of an undrained
+        piece with no storage is otherwise undefined).
+        """
+        faces = self._ext_active[self._seepage[self._ext_active]]
+        if not len(faces):
+            return False
+        excess = pressure[self._c1[faces]] - self._p_b[faces]
+        want = np.where(excess > 0.0, _FIXED, _NOFLUX).astype(np.int8)
+        old = self._kind[faces].copy()
+        self._kind[faces] = want
+        self._face_sets()
+        if not transient and not self._anchors_every_piece(source_slope):
+            self._kind[faces[int(np.argmax(excess))]] = _FIXED
+            self._face_sets()
+        changed = not np.array_equal(old, self._kind[faces])
+        if changed:
+            self._anchored_ok = False
+            self._precond = None
+            self.domain_version += 1
+        return changed
+
+    def _anchors_every_piece(self, source_slope=None) -> bool:
+        count, label = self._components()
+        anchored = np.zeros(count, bool)
+        if source_slope is not None:
+            anchored[label[self.active & (source_slope < 0)]] = True
+        anchored[label[self._c1[self._fixed_faces]]] = True
+        if self._ram_kind == _FIXED and len(self._ram_faces):
+            anchored[label[self._ram_cell]] = True
+        return bool(anchored[np.unique(label[self.active])].all())
+
+    @property
+    def seepage_open(self):
+        """Seepage faces (face indices) open to outflow at the last solve."""
+        faces = self._ext_active[self._seepage[self._ext_active]]
+        return faces[self._kind[faces] == _FIXED]
 
     def set_ram_distance(self, distance):
         """Distance [length] from each ram cell's centre to the real ram face.
@@ -705,10 +779,33 @@ class DarcySolver:
             s_dt = np.zeros(self.n_cells)
 
         act = self.active
-        fix, flx = self._fixed_faces, self._flux_faces
-        # every connected piece needs a fixed pressure (the whole domain
-        # without one is the case of a single piece)
-        self._check_anchored(transient, sp_)
+        for rounds in range(1, _SEEPAGE_ROUNDS + 1):
+            fix, flx = self._fixed_faces, self._flux_faces
+            # every connected piece needs a fixed pressure (the whole domain
+            # without one is the case of a single piece)
+            self._check_anchored(transient, sp_)
+            matrix, rhs, parts, p = self._solve_once(k, s, sp_, s_dt, dt, transient)
+            # seepage faces: open where the cell is above the outside
+            # pressure, closed elsewhere; the last round keeps its faces so
+            # that p always belongs to the faces reported
+            if rounds == _SEEPAGE_ROUNDS or not self._update_seepage(p, transient, sp_):
+                break
+        self.stats["seepage_rounds"] = self.stats.get("seepage_rounds", 0) + rounds - 1
+        self._p_old = self.pressure
+        self.pressure = np.where(act, p, 0.0)
+        self._matrix = matrix
+        self._solution = dict(k=k, phi=self._cell_field(volume_fraction,
+                                                        "volume_fraction"),
+                              source=s, source_slope=sp_, s_dt=s_dt,
+                              fix=fix, flx=flx, **parts)
+        if transient:
+            self.time += dt
+        self.stats["solves"] += 1
+        self._grad = None
+        return self.pressure
+
+    def _solve_once(self, k, s, sp_, s_dt, dt, transient):
+        """Assemble and solve with the current face kinds: (matrix, rhs, parts, p)."""
         # Overflow (absurd k/mu) shows up as non-finite entries, caught below.
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
             matrix, rhs, parts = self._assemble(k, s, sp_, s_dt)
@@ -729,18 +826,7 @@ class DarcySolver:
         if not np.all(np.isfinite(p)):
             raise RunFailed("Darcy solve produced non-finite pressures; "
                             "check k_range, viscosity and dt")
-        self._p_old = self.pressure
-        self.pressure = np.where(act, p, 0.0)
-        self._matrix = matrix
-        self._solution = dict(k=k, phi=self._cell_field(volume_fraction,
-                                                        "volume_fraction"),
-                              source=s, source_slope=sp_, s_dt=s_dt,
-                              fix=fix, flx=flx, **parts)
-        if transient:
-            self.time += dt
-        self.stats["solves"] += 1
-        self._grad = None
-        return self.pressure
+        return matrix, rhs, parts, p
 
     def _assemble(self, k, source, source_slope, storage_dt):
         """Matrix and right-hand side of one solve (vectorised).
