@@ -110,3 +110,52 @@ def test_summary_reports_the_migration_number(coupled):
                                                   rel=1e-12)
     assert s["migration_number"] == pytest.approx(
         k * s["ram_pressure"] / (0.05 * 0.2 * s["migration_length"]), rel=1e-12)
+
+
+def _volumes(s):
+    return (s["solid_initial"], s["solid_remaining"], s["extruded_solid"],
+            s["fluid_initial"], s["fluid_remaining"], s["extruded_fluid"])
+
+
+def test_solid_and_fluid_volumes_are_conserved_over_the_run(coupled):
+    # extruded + remaining = initial: solid to round-off, fluid to the
+    # solver's tolerance (the ram is impermeable: all fluid leaves through
+    # the die exit); the particles themselves are counted exactly
+    s = json.loads((coupled / "summary.json").read_text())
+    solid0, solid1, solid_out, fluid0, fluid1, fluid_out = _volumes(s)
+    assert solid_out > 0.05 * solid0 and fluid_out > 0
+    assert solid1 + solid_out == pytest.approx(solid0, rel=1e-12)
+    assert abs(fluid1 + fluid_out - fluid0) < 1e-8 * fluid0
+    assert fluid_out == pytest.approx(s["fluid_out_total"], rel=1e-12)
+    assert s["particle_volume_remaining"] + s["particle_volume_removed"] == pytest.approx(
+        s["particle_volume_initial"], rel=1e-13)
+    # the time series carries the same accounts row by row, ending at the summary
+    rows = list(csv.DictReader(open(coupled / "timeseries.csv")))
+    last = rows[-1]
+    assert float(last["extruded_solid"]) == pytest.approx(solid_out, rel=1e-9)
+    assert float(last["fluid_remaining"]) == pytest.approx(fluid1, rel=1e-9)
+    assert all(float(a["extruded_solid"]) <= float(b["extruded_solid"]) + 1e-9
+               for a, b in zip(rows, rows[1:]))
+
+
+def test_the_uncoupled_baseline_does_not_conserve_its_fluid(tmp_path):
+    # the same billet uncoupled, its implicit fluid tracked: the solid
+    # accounts close as before, but the fluid the baseline loses as the
+    # billet compacts (or makes as it dilates) is the balance's gap
+    case = tmp_path / "case.toml"
+    case.write_text(derived_case(EXAMPLE, seed=2, drive={"ram_stroke": 2.5},
+                                 run={"field_frames": 0},
+                                 coupling={"enabled": False, "track_fluid": True}))
+    out = tmp_path / "out"
+    assert main(["run", str(case), "--out", str(out), "--quiet"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["coupling"] is False and s["fluid_tracked"] is True
+    assert "migration_number" not in s and "ram_force_pore" in s and s["ram_force_pore"] == 0
+    solid0, solid1, solid_out, fluid0, fluid1, fluid_out = _volumes(s)
+    assert solid1 + solid_out == pytest.approx(solid0, rel=1e-12)
+    gap = fluid1 + fluid_out - fluid0
+    assert gap == pytest.approx(s["fluid_created_total"], rel=1e-6, abs=1e-9 * fluid0)
+    assert abs(gap) > 1e-3 * fluid0
+    rows = list(csv.DictReader(open(out / "coupling.csv")))
+    # no Darcy flow: the fluid only leaves with the solid
+    assert all(float(r["fluid_out_darcy"]) == 0.0 for r in rows)

@@ -279,6 +279,8 @@ class PoreCoupler:
                  inserted_fraction=None, damping_time=None, passive=False):
         self.engine = engine
         self.passive = bool(passive)
+        #: pore pressure and drag on (False for a passive tracker)
+        self.enabled = not self.passive
         self.settings = settings
         self.interval = int(settings.interval)
         if self.interval < 1:
@@ -329,10 +331,16 @@ class PoreCoupler:
         #: mapped solid and available volume per cell at the first coupling step [d^3]
         self.initial = None
         self.totals = {"fluid_out": 0.0, "fluid_injected": 0.0, "cavitated": 0.0,
-                       "solid_out": 0.0}
+                       "solid_out": 0.0, "gas_out": 0.0}
         #: per open boundary, solid and fluid volume that left through it [d^3]
-        self.extruded = {name: {"solid": 0.0, "fluid": 0.0} for name in self.open_boundaries}
+        self.extruded = {name: {"solid": 0.0, "fluid": 0.0, "gas": 0.0}
+                         for name in self.open_boundaries}
         self._vs = self._avail = None
+        self._pin_slope = np.zeros(self.map.n_cells)
+        #: gas (vapour) volume each particle carries, by atom ID [d^3]
+        self._gas_by_id = np.zeros(0)
+        self._last_gas = None          # gas per cell after the last step's change [d^3]
+        self._gas = np.zeros(self.map.n_cells)
         if not self.passive:
             engine.command(f"fix {FIX_ID} {group} external pf/array 1")
             self._zero_forces()
@@ -473,9 +481,11 @@ class PoreCoupler:
                                         position)
         inserted = self._inserted
         self._inserted = set()
+        g1 = self._gas_cells(w1, a["id"])
         if prev is None:
             # the first step only records where the particles are
             self._last_active, self._last_vs = active, vs1
+            self._last_gas = g1
             self.initial = {"solid": vs1.copy(), "available": avail1.copy()}
             self._grad_over_phi[:] = 0.0
             self._vs, self._avail = vs1, avail1
@@ -486,8 +496,11 @@ class PoreCoupler:
         T = self.interval * self.dt
         if self._last_active is not None and np.array_equal(active, self._last_active):
             vs0 = self._last_vs            # same cells: the last step's mapping holds
+            g0 = self._last_gas
         else:
-            vs0 = self.map.weights(x0, active).spread(vol0)
+            w0 = self.map.weights(x0, active)
+            vs0 = w0.spread(vol0)
+            g0 = self._gas_cells(w0, ids0)
         self._last_active, self._last_vs = active, vs1
         avail0 = self._available(pos0, active)
         # displacements of the particles present at both ends
@@ -511,15 +524,20 @@ class PoreCoupler:
         if new.any() and self.inserted_fraction:
             phi_in = self.inserted_fraction
             injected = w1.spread(np.where(new, a["volume"], 0.0)) * (1.0 - phi_in) / phi_in
-        adv_cell, adv_by_open = self._advective(phi, u_s, active)
+        # liquid moves with the solid where no gas fills the pores
+        gas_share = _ratio(g1, avail1, active & (avail1 > 0))
+        adv_cell, adv_by_open = self._advective(phi + gas_share, u_s, active)
         adv_out = sum(adv_by_open.values())
         # solid that crossed the open boundaries (kernel share carried out)
         solid_in = (float(np.where(new, a["volume"], 0.0) @ w1.share_in_domain())
                     if new.any() else 0.0)
         solid_out = float(vs0.sum()) + solid_in - float(vs1.sum())
-        # discrete fluid balance of the interval, per unit cell volume and time
+        gas_out = float(g0.sum()) - float(g1.sum())       # gas carried out with the solid
+        # discrete liquid balance of the interval, per unit cell volume and
+        # time: the liquid-filled pore volume (pores less the gas the
+        # particles carry) changes by what leaves
         cell_vol = self.map.cell_volumes
-        expelled = (vs1 - vs0) - (avail1 - avail0) + injected
+        expelled = (vs1 - vs0) + (g1 - g0) - (avail1 - avail0) + injected
         source = np.where(active, (expelled / T - adv_cell) / cell_vol, 0.0)
         phi_k = np.clip(np.where(active, phi, 0.5), *_PHI_RANGE)
         names = list(self.boundaries) + (["ram"] if self.moving is not None else [])
@@ -529,9 +547,12 @@ class PoreCoupler:
             applied, cav, darcy_out, solve_time = np.zeros(self.map.n_cells), 0.0, 0.0, 0.0
             flows = {name: 0.0 for name in names}
             force = np.zeros((len(a["id"]), 2))
+            made = None
         else:
-            applied, cav, darcy_out, flows, solve_time, force = self._pore_step(
-                a, w1, vs1, phi_k, active, source, T, names)
+            applied, made, darcy_out, flows, solve_time, force = self._pore_step(
+                a, w1, vs1, phi_k, active, source, T, names, g1)
+            cav = float(made.sum()) if made is not None else 0.0
+        self._last_gas = self._carry_gas(w1, a, vs1, g1, made)
         for name in self.open_boundaries:       # fluid leaving with the paste too
             flows[name] = flows.get(name, 0.0) + adv_by_open[name] * T
         self._vs, self._avail = vs1, avail1
@@ -539,7 +560,8 @@ class PoreCoupler:
         pore1 = float((avail1 - vs1)[active].sum())
         pore0 = float((avail0 - vs0)[active].sum())
         out_total = darcy_out + adv_out * T
-        error = (pore1 - pore0) + out_total - float(injected.sum()) - cav
+        # pores = liquid + gas: the gas made and the gas carried out enter too
+        error = (pore1 - pore0) + out_total + gas_out - float(injected.sum()) - cav
         self.cumulative_error += error
         self.totals["fluid_out"] += out_total
         self.totals["fluid_injected"] += float(injected.sum())
@@ -549,12 +571,15 @@ class PoreCoupler:
             name = self.open_boundaries[0]
             self.extruded[name]["solid"] += solid_out
             self.extruded[name]["fluid"] += flows[name]
+            self.extruded[name]["gas"] += gas_out
+        self.totals["gas_out"] += gas_out
         row = {"time": self._steps * self.dt, "step": self._steps,
                "solid_volume": float(vs1.sum()), "pore_volume": pore1,
                "solid_out": solid_out, "solid_in": solid_in,
                "fluid_out": out_total, "fluid_out_darcy": darcy_out,
                "fluid_out_advected": adv_out * T, "fluid_injected": float(injected.sum()),
-               "cavitated_volume": cav,
+               "cavitated_volume": cav, "gas_out": gas_out,
+               "gas_volume": float(self._last_gas.sum()),
                "balance_error": error, "balance_error_relative": error / max(pore1, 1e-300),
                "cumulative_balance_error": self.cumulative_error,
                "drag_x": float(force[:, 0].sum()), "drag_y": float(force[:, 1].sum()),
@@ -574,10 +599,48 @@ class PoreCoupler:
         self.rows.append(row)
         return row
 
-    def _pore_step(self, a, w1, vs1, phi_k, active, source, T, names):
+    def _gas_cells(self, weights, ids):
+        """Gas volume per cell of particles ``ids`` mapped with ``weights`` [d^3]."""
+        if not self._gas_by_id.any():
+            return np.zeros(self.map.n_cells)
+        ids = np.asarray(ids, np.int64)
+        g = np.zeros(len(ids))
+        known = ids < len(self._gas_by_id)
+        g[known] = self._gas_by_id[ids[known]]
+        return weights.spread(g)
+
+    def _carry_gas(self, w1, a, vs1, g1, made):
+        """Hand the gas made (or collapsed) in each cell to its particles; gas per cell after.
+
+        Gas made in a cell is shared by solid volume, gas that collapses
+        (liquid refilling the voids) in proportion to the gas each particle
+        carries, both per unit of the particle's share on the mesh: the cell
+        totals are conserved and no particle's gas goes negative.
+        """
+        if made is None or not np.any(made):
+            return g1
+        ids = a["id"]
+        if len(self._gas_by_id) <= ids.max():
+            grown = np.zeros(int(ids.max()) + 1 + 1024)
+            grown[:len(self._gas_by_id)] = self._gas_by_id
+            self._gas_by_id = grown
+        gas = self._gas_by_id[ids]
+        grow = np.where(made > 0, _ratio(made, vs1, vs1 > 0), 0.0)
+        shrink = np.where(made < 0, np.maximum(_ratio(made, g1, g1 > 0), -1.0), 0.0)
+        # per unit of each particle's share on the mesh: a particle partly
+        # past the die exit takes its gas where it was made, not outside
+        share = w1.share_in_domain()
+        on = share > 0
+        gas = gas * (1.0 + _ratio(w1.gather(shrink), share, on)) + \
+            a["volume"] * _ratio(w1.gather(grow), share, on)
+        self._gas_by_id[ids] = np.maximum(gas, 0.0)
+        return w1.spread(self._gas_by_id[ids])
+
+    def _pore_step(self, a, w1, vs1, phi_k, active, source, T, names, gas):
         """Solve, correct and apply the pore pressure of one coupling step.
 
-        Returns the applied pressure, the cavitated volume [d^3], the Darcy
+        Returns the applied pressure, the gas volume made per cell (None
+        without a cavitation pressure) [d^3], the Darcy
         outflow [d^3], the Darcy flow through each named boundary [d^3],
         the solve time [s] and the drag on each particle.
         """
@@ -585,7 +648,7 @@ class PoreCoupler:
         p_old = self._applied.copy()
         if self._storage_scale:
             self.solver.storage = self._storage_scale * (1.0 - phi_k)
-        p_star, cav = self._solve(phi_k, source, T)
+        p_star, cav = self._solve(phi_k, source, T, gas)
         t_balance = time.perf_counter()
         balance = self.solver.volume_balance()
         flows = {name: q * self.depth * T
@@ -635,31 +698,64 @@ class PoreCoupler:
                    for name, member in self._open_members.items()}
         return out, by_name
 
-    def _solve(self, phi_k, source, T):
-        """p* with suction capped at the cavitation pressure (active set)."""
+    def _solve(self, phi_k, source, T, gas):
+        """p* with suction capped at the cavitation pressure; the gas made per cell.
+
+        An active set: a cell whose pressure would fall below the cavitation
+        pressure p_cav, or that holds gas, is pinned at p_cav and the liquid
+        it cannot get becomes gas (``made`` > 0); where liquid flows into a
+        pinned cell its gas collapses (``made`` < 0), and a cell whose gas
+        would collapse entirely is released (its liquid fills the voids and
+        its pressure rises above p_cav). Without a cavitation pressure no gas
+        forms and ``made`` is None.
+        """
         p_cav = self.settings.cavitation_pressure
         slope = np.zeros(self.map.n_cells)
         src = source.copy()
-        p = self.solver.solve(phi_k, source=src, dt=T)
-        cav = 0.0
+        self._pin_slope = slope
         if p_cav is None:
-            return p, cav
-        pinned = np.zeros(self.map.n_cells, bool)
-        for _ in range(8):
-            low = self.solver.active & (p < p_cav - 1e-12 * max(1.0, abs(p_cav))) & ~pinned
-            if not low.any():
-                break
-            pinned |= low
-            k = self.solver._solution["k"]      # k(phi) of the first solve
-            h2 = self.map.areas.min()
-            penalty = 1e8 * k.max() / (self.mu * h2)
-            slope = np.where(pinned, -penalty, 0.0)
-            src = np.where(pinned, source + penalty * p_cav, source)
-            p = self.solver.solve(phi_k, source=src, dt=T, source_slope=slope)
-        # volume of gas (vapour) the pinned cells made over the interval [d^3]
-        made = (src - source + slope * p) * self.map.cell_volumes * T
-        cav = float(made[pinned].sum())
-        return p, cav
+            return self.solver.solve(phi_k, source=src, dt=T), None
+        active = self.solver.active
+        vol = self.map.cell_volumes
+        tiny = 1e-12 * vol
+        pinned = active & (gas > tiny)
+        released = np.zeros(self.map.n_cells, bool)
+        k = None
+        p = None
+        for rounds in range(1, 13):
+            # released cells take the liquid that fills their gas
+            fill = np.where(released, gas / (vol * T), 0.0)
+            if pinned.any():
+                if k is None:
+                    k = self.solver.cell_permeability(phi_k)
+                penalty = 1e8 * k[active].max() / (self.mu * self.map.areas.min())
+                slope = np.where(pinned, -penalty, 0.0)
+                src = np.where(pinned, source + penalty * p_cav, source - fill)
+                p = self.solver.solve(phi_k, source=src, dt=T, source_slope=slope)
+            else:
+                slope = np.zeros(self.map.n_cells)
+                src = source - fill
+                p = self.solver.solve(phi_k, source=src, dt=T)
+            made = np.where(pinned, (src - source + slope * p) * vol * T, 0.0)
+            gone = pinned & (gas + made < -tiny)
+            low = active & (p < p_cav - 1e-12 * max(1.0, abs(p_cav))) & ~pinned
+            if not low.any() and self.solver.seepage_forced:
+                # the paste draws fluid through closed seepage faces only: it
+                # is undrained and in suction, so it cavitates where the
+                # suction is largest (not fed through the one face the solve
+                # kept open to anchor the pressure)
+                low = np.zeros_like(low)
+                low[np.flatnonzero(self.solver.active & ~pinned)[
+                    np.argmin(p[self.solver.active & ~pinned])]] = True
+            if (not low.any() and not gone.any()) or rounds == 12:
+                break           # (the last round keeps the cells p was solved with)
+            pinned = (pinned | low) & ~gone
+            released |= gone
+            released &= ~pinned
+        self._pin_slope = slope
+        # gas made (> 0) or collapsed (< 0) per cell over the interval [d^3]
+        made = np.where(pinned, made, 0.0) - np.where(released, gas, 0.0)
+        return p, made
 
     def _correct(self, phi_k, active, p_star, p_old, source, T):
         """Implicit scheme: the pressure that keeps the *next* interval's motion admissible.
@@ -712,6 +808,11 @@ class PoreCoupler:
         n = self.map.n_cells
         zero = np.zeros(n)
         slope = -s.storage / T if self._storage_scale else zero
+        # cells pinned at the cavitation pressure: the same penalty as in
+        # p*'s solve, whose matrix (s._matrix, in the residual) carries it:
+        # p = p* = p_cav there, and a paste whose seepage faces are all
+        # closed stays anchored
+        slope = slope + self._pin_slope
 
         def assemble(conductance_k):     # homogeneous problem, storage as a slope
             with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
@@ -723,7 +824,7 @@ class PoreCoupler:
         m = self.settings.unfelt_filter
         if m > 0:
             # D_m p_old = D (A^-1 D)^(m-1) p_old with D = A_2 - A_G = A - A_k - A_G
-            # (A_k without the cavitation penalty of p*'s solve): per mode r^m
+            # (A and A_k carry the same cavitation penalty, which cancels): per mode r^m
             # times D, r = d/(a_k + a_2) in [0, 1] (1 for the odd-even mode,
             # ~(kappa h)^2/4 for smooth ones)
             a_k = assemble(k)
@@ -793,7 +894,12 @@ class PoreCoupler:
         return float(self._vs[cells].sum()) / avail if avail > 0 else math.nan
 
     def extruded_fraction(self, name="outlet") -> float:
-        """Accumulated solid / (solid + fluid) volume through an open boundary [-]."""
+        """Accumulated solid / (solid + liquid) volume through an open boundary [-].
+
+        The composition a dried and weighed extrudate sample gives; gas the
+        extrudate carries (cavitated voids) is reported apart
+        (``extrudate_gas_share_*``).
+        """
         e = self.extruded.get(name)
         if not e or e["solid"] + e["fluid"] <= 0:
             return math.nan
@@ -804,6 +910,10 @@ class PoreCoupler:
         rows = self.rows
         extruded = {f"extrudate_volume_fraction_{name}": self.extruded_fraction(name)
                     for name in self.open_boundaries}
+        for name in self.open_boundaries:
+            e = self.extruded[name]
+            total = e["solid"] + e["fluid"] + e["gas"]
+            extruded[f"extrudate_gas_share_{name}"] = e["gas"] / total if total > 0 else 0.0
         if self.passive:
             # what the uncoupled model does to the fluid it does not conserve
             return {"coupling": False, "fluid_tracked": True, "coupling_steps": len(rows),
@@ -820,6 +930,9 @@ class PoreCoupler:
                 "fluid_out_total": self.totals["fluid_out"],
                 "fluid_injected_total": self.totals["fluid_injected"],
                 "cavitated_volume_total": self.totals["cavitated"],
+                "gas_out_total": self.totals["gas_out"],
+                "gas_volume_final": float(self._last_gas.sum()) if self._last_gas is not None
+                else 0.0,
                 "solid_out_total": self.totals["solid_out"],
                 **extruded,
                 "pressure_solver_time_s": float(sum(r["solver_time_s"] for r in rows)),

@@ -609,6 +609,7 @@ class ExtrusionRun:
         self._regions()
         eng.commands(["delete_atoms group pastex_plug compress yes", "group pastex_plug delete"])
         self.next_id = eng.natoms + 1
+        self.particle_volume_initial = self._particle_volume()
         eng.set_force_field(case.contact.model(case.die.wall_friction), case.lubrication.as_model(),
                             {1: self.diam[0], 2: self.diam[1], _WALL: g.wall_diameter,
                              _RAM: g.wall_diameter}, wall_types=(_WALL, _RAM))
@@ -724,6 +725,11 @@ class ExtrusionRun:
         a = self.eng.atoms("x", "v", "radius", "type", "id")
         paste = (a["type"] == 1) | (a["type"] == 2)
         return {k: v[paste] for k, v in a.items()}, paste
+
+    def _particle_volume(self) -> float:
+        """Total volume of the paste particles present [d^3]."""
+        a, _ = self._paste_arrays()
+        return float((4.0 / 3.0 * np.pi * a["radius"] ** 3).sum())
 
     def _stress_atom(self, mask):
         """Per-atom pair stress averaged over the last sub-interval [pressure x volume]."""
@@ -964,22 +970,24 @@ class ExtrusionRun:
         """Cumulative extrudate and what remains of the billet (tracked runs).
 
         The volumes are the coupler's discrete balance: solid that left the
-        mesh through the outlet (its kernel share) and fluid through the
-        outlet (carried with the solid, plus Darcy flow when coupled) [d^3];
-        the extruded length is their sum over the die's cross-section [d].
+        mesh through the outlet (its kernel share), liquid through the
+        outlet (carried with the solid, plus Darcy flow when coupled) and
+        gas carried out with the solid (cavitation) [d^3]; the extruded
+        length is solid + liquid over the die's cross-section [d].
         """
         c, g = self.coupler, self.geom
         e = c.extruded["outlet"]
         solid, fluid = e["solid"], e["fluid"]
         ds, df = row.get("pore_solid_out", 0.0), row.get("pore_fluid_out_outlet", 0.0)
         initial = float(c.initial["solid"].sum()) if c.initial is not None else math.nan
-        pore = (c._avail - c._vs)[c.solver.active]
-        return {"extruded_solid": solid, "extruded_fluid": fluid,
+        liquid = (c._avail - c._vs - c._last_gas)[c.solver.active]
+        return {"extruded_solid": solid, "extruded_fluid": fluid, "extruded_gas": e["gas"],
                 "extruded_length": (solid + fluid) / (g.die_width * g.depth),
                 "extruded_fraction": solid / initial if initial > 0 else math.nan,
                 "extrudate_volume_fraction_interval": ds / (ds + df) if ds + df > 0 else math.nan,
                 "billet_volume_fraction_mapped": c.current_volume_fraction(self.barrel_cells),
-                "solid_remaining": float(c._vs.sum()), "fluid_remaining": float(pore.sum())}
+                "solid_remaining": float(c._vs.sum()), "fluid_remaining": float(liquid.sum()),
+                "gas_remaining": float(c._last_gas.sum())}
 
     def _write_frame(self, number, t, fields):
         """One field frame: measurement fields and (coupled) the pore pressure."""
@@ -1078,8 +1086,8 @@ class ExtrusionRun:
             initial = self.coupler.initial
             out["solid_initial"] = float(initial["solid"].sum())
             out["fluid_initial"] = float((initial["available"] - initial["solid"]).sum())
-            for k in ("extruded_solid", "extruded_fluid", "extruded_length", "extruded_fraction",
-                      "solid_remaining", "fluid_remaining"):
+            for k in ("extruded_solid", "extruded_fluid", "extruded_gas", "extruded_length",
+                      "extruded_fraction", "solid_remaining", "fluid_remaining", "gas_remaining"):
                 out[k] = last[k]
         if case.drive.kind == "ram":
             out["ram_pressure"] = float(np.mean([r["ram_pressure"] for r in win]))
@@ -1091,6 +1099,11 @@ class ExtrusionRun:
             out["drive_force"] = float(np.mean([r["drive_force"] for r in win]))
         if self.coupler.enabled:
             out.update(self._migration(out))
+        # every particle is in the barrel or was removed as extrudate (ram
+        # drive; the force drive also inserts)
+        out["particle_volume_initial"] = self.particle_volume_initial
+        out["particle_volume_remaining"] = self._particle_volume()
+        out["particle_volume_removed"] = self.extruded_volume
         out.update({"n_particles": int(rows[-1]["particles"]), "steps": steps,
                     "time_step": plan.dt, "density": plan.density, "duration": rows[-1]["time"],
                     "characteristic_rate_estimate": characteristic_rate(case),

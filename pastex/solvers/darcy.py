@@ -436,6 +436,8 @@ class DarcySolver:
         self._kind = np.full(nf, _NOFLUX, dtype=np.int8)
         #: faces of SeepageFace boundaries (open: _FIXED, closed: _NOFLUX)
         self._seepage = np.zeros(nf, bool)
+        #: the last solve kept a seepage face open only to anchor the pressure
+        self.seepage_forced = False
         self._p_b = np.zeros(nf)
         self._g_b = np.zeros(nf)
         owner = np.full(nf, -1, dtype=np.int64)
@@ -547,8 +549,11 @@ class DarcySolver:
         the outside pressure would draw fluid in; a closed one with its cell
         above would hold fluid back at a pressure the surface cannot sustain.
         If every face of a piece without another anchor would close, the
-        one nearest to opening stays open (the pressure of an undrained
-        piece with no storage is otherwise undefined).
+        one nearest to opening stays open and :attr:`seepage_forced` is set:
+        the pressure of an undrained piece with no storage is otherwise
+        undefined, and that face feeds it the fluid it draws (a caller with
+        a cavitation pressure pins a cell there instead, see
+        :meth:`pastex.coupling.coupler.PoreCoupler._solve`).
         """
         faces = self._ext_active[self._seepage[self._ext_active]]
         if not len(faces):
@@ -558,9 +563,11 @@ class DarcySolver:
         old = self._kind[faces].copy()
         self._kind[faces] = want
         self._face_sets()
+        self.seepage_forced = False
         if not transient and not self._anchors_every_piece(source_slope):
             self._kind[faces[int(np.argmax(excess))]] = _FIXED
             self._face_sets()
+            self.seepage_forced = True
         changed = not np.array_equal(old, self._kind[faces])
         if changed:
             self._anchored_ok = False
@@ -779,6 +786,15 @@ class DarcySolver:
             s_dt = np.zeros(self.n_cells)
 
         act = self.active
+        if not transient and self._seepage.any() and not self._anchors_every_piece(sp_):
+            # the faces closed at the last solve leave nothing to anchor this
+            # one (its pinned cells are gone): start from all faces open
+            faces = self._ext_active[self._seepage[self._ext_active]]
+            self._kind[faces] = _FIXED
+            self._face_sets()
+            self._anchored_ok = False
+            self._precond = None
+            self.domain_version += 1
         for rounds in range(1, _SEEPAGE_ROUNDS + 1):
             fix, flx = self._fixed_faces, self._flux_faces
             # every connected piece needs a fixed pressure (the whole domain

@@ -1,0 +1,397 @@
+"""Liquid phase migration in ram extrusion: coupled model against the uncoupled baseline.
+
+One billet (``examples/migration_billet.toml``: W0 = 24 d, barrel 37 d, W = 12 d,
+die land 6 d, depth 2 d, a 12 d stroke) and two pastes:
+
+yield
+    frictional spheres (mu_p = 1) at phi_0 = 0.585, the jamming fraction of
+    frictional spheres: the paste must dilate to flow, the liquid it would draw
+    holds it (suction) down to the cavitation pressure, so its strength does
+    not vanish with the ram speed;
+viscous
+    frictionless spheres (mu_p = 0) at phi_0 = 0.55, far below their jamming
+    fraction (0.64): lubrication stresses, proportional to the rate.
+
+Each paste runs at ram velocities spanning 30x, coupled and uncoupled (the
+uncoupled baseline with its fluid tracked, ``coupling.track_fluid``), and
+coupled at three permeability scales (100x) at the fastest ram, over seeds
+1-3. Every run directory is kept and reused: an interrupted study resumes
+where it stopped (``--out`` again). Outputs in ``--out``:
+
+* ``migration_study.json``: per paste, velocity and model, the means and
+  3-standard-error bands of the measures of :func:`pastex.migration.run_metrics`;
+* ``extrudate_vs_extruded.png``: extrudate volume fraction against extruded
+  fraction, one curve per velocity, coupled beside uncoupled;
+* ``ram_force.png``: ram force against ram displacement;
+* ``billet_maps.png``: the billet's volume fraction at the end of the stroke,
+  fastest and slowest ram, coupled and uncoupled;
+* ``extrudate_vs_velocity.png``: first-extrudate volume fraction (and its
+  difference from the billet) against ram velocity and against the migration
+  number Pi, in the form of the experimental plots (liquid content against
+  ram speed).
+
+Usage::
+
+    python examples/migration_study.py [--out runs/migration_study] [--workers 2]
+        [--seeds 1 2 3] [--pastes yield viscous] [--plot-only]
+
+The full study is about two hours on two cores (the slowest ram dominates);
+its last line is one JSON object with the headline numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pastex.case import read_toml
+from pastex.migration import mean_band, read_run, run_metrics
+
+HERE = Path(__file__).resolve().parent
+BASE = HERE / "migration_billet.toml"
+
+#: the two pastes: case keys and the permeability scales of their scan
+PASTES = {
+    "yield": {"contact": {"friction": 1.0}, "paste": {"fill_fraction": 0.585},
+              "coupling": {"cavitation_pressure": -1.0, "permeability_scale": 1.0},
+              "k_scan": (0.1, 1.0, 10.0)},
+    "viscous": {"contact": {"friction": 0.0}, "paste": {"fill_fraction": 0.55},
+                "coupling": {"cavitation_pressure": -1.0, "permeability_scale": 10.0},
+                "k_scan": (1.0, 10.0, 100.0)},
+}
+#: ram velocities [d/time], 30x
+VELOCITIES = (0.5, 0.1, 0.5 / 30.0)
+MODELS = ("coupled", "uncoupled")
+
+
+def case_data(paste: str, velocity: float, model: str, seed: int,
+              k_scale: float | None = None, base=BASE) -> dict:
+    """The case of one run as a dict (the base billet with the paste's keys)."""
+    data = read_toml(base)
+    spec = PASTES[paste]
+    for table in ("contact", "paste", "coupling"):
+        data.setdefault(table, {}).update(spec[table])
+    data["seed"] = int(seed)
+    data["drive"]["ram_velocity"] = float(velocity)
+    data["title"] = f"migration study: {paste} paste, V = {velocity:.4g}, {model}, seed {seed}"
+    if k_scale is not None:
+        data["coupling"]["permeability_scale"] = float(k_scale)
+    if model == "uncoupled":
+        data["coupling"]["enabled"] = False
+        data["coupling"]["track_fluid"] = True
+    return data
+
+
+def run_name(paste, velocity, model, seed, k_scale=None) -> str:
+    k = "" if k_scale is None else f"_k{k_scale:g}"
+    return f"{paste}_v{velocity:.4g}_{model}{k}_s{seed}"
+
+
+def plan(pastes, seeds) -> list[dict]:
+    """Every run of the study, the slowest first (they dominate the wall time)."""
+    runs = []
+    for paste in pastes:
+        for seed in seeds:
+            for v in VELOCITIES:
+                for model in MODELS:
+                    runs.append(dict(paste=paste, velocity=v, model=model, seed=seed))
+            for k in PASTES[paste]["k_scan"]:
+                if k != PASTES[paste]["coupling"]["permeability_scale"]:
+                    runs.append(dict(paste=paste, velocity=VELOCITIES[0], model="coupled",
+                                     seed=seed, k_scale=k))
+    return sorted(runs, key=lambda r: r["velocity"])
+
+
+def _run(spec: dict, out: Path) -> tuple[str, float]:
+    from pastex.sweep import run_point
+
+    name = run_name(**spec)
+    target = out / name
+    if not (target / "summary.json").is_file():
+        t0 = time.perf_counter()
+        run_point(case_data(**spec), str(target))
+        return name, time.perf_counter() - t0
+    return name, 0.0
+
+
+def run_all(runs, out: Path, workers: int) -> None:
+    """Run what is missing on ``workers`` processes, reporting each as it ends."""
+    from pastex.sweep import _init_worker
+
+    todo = [r for r in runs if not (out / run_name(**r) / "summary.json").is_file()]
+    print(f"migration study: {len(runs) - len(todo)} of {len(runs)} runs done, "
+          f"{len(todo)} to go on {workers} worker(s)", flush=True)
+    if not todo:
+        return
+    t0 = time.perf_counter()
+    with cf.ProcessPoolExecutor(workers, initializer=_init_worker,
+                                initargs=(os.getpid(),)) as pool:
+        futures = {pool.submit(_run, r, out): r for r in todo}
+        for i, fut in enumerate(cf.as_completed(futures), 1):
+            spec = futures[fut]
+            try:
+                name, wall = fut.result()
+                print(f"  [{i}/{len(todo)}] {name}: {wall / 60:.1f} min "
+                      f"(elapsed {(time.perf_counter() - t0) / 60:.1f} min)", flush=True)
+            except Exception as err:          # keep the others going; report at the end
+                print(f"  [{i}/{len(todo)}] {run_name(**spec)} FAILED: {err}", flush=True)
+
+
+# ---------------------------------------------------------------------------
+# aggregation
+
+def aggregate(out: Path, pastes, seeds) -> dict:
+    """Means and 3-standard-error bands over seeds of every measure."""
+    result = {"pastes": {}, "velocities": list(VELOCITIES), "seeds": list(seeds)}
+    for paste in pastes:
+        spec = PASTES[paste]
+        entry = {"phi_0": spec["paste"]["fill_fraction"], "mu_p": spec["contact"]["friction"],
+                 "cavitation_pressure": spec["coupling"]["cavitation_pressure"],
+                 "permeability_scale": spec["coupling"]["permeability_scale"],
+                 "series": {}, "k_scan": {}}
+        for model in MODELS:
+            for v in VELOCITIES:
+                entry["series"][f"{model}_v{v:.4g}"] = _group(
+                    out, [dict(paste=paste, velocity=v, model=model, seed=s) for s in seeds])
+        for k in spec["k_scan"]:
+            kk = None if k == spec["coupling"]["permeability_scale"] else k
+            entry["k_scan"][f"k{k:g}"] = _group(
+                out, [dict(paste=paste, velocity=VELOCITIES[0], model="coupled", seed=s,
+                           k_scale=kk) for s in seeds])
+        result["pastes"][paste] = entry
+    return result
+
+
+def _group(out: Path, specs) -> dict:
+    metrics = []
+    for spec in specs:
+        d = out / run_name(**spec)
+        if (d / "summary.json").is_file():
+            metrics.append(run_metrics(d))
+    group = {"runs": len(metrics)}
+    if metrics:
+        for key in metrics[0]:
+            group[key] = list(mean_band([m[key] for m in metrics]))
+    return group
+
+
+# ---------------------------------------------------------------------------
+# charts
+
+def _colors(n):
+    import matplotlib.pyplot as plt
+
+    return [plt.cm.viridis(x) for x in np.linspace(0.0, 0.85, n)]
+
+
+def _runs_of(out, paste, v, model, seeds):
+    return [read_run(out / run_name(paste, v, model, s)) for s in seeds
+            if (out / run_name(paste, v, model, s) / "summary.json").is_file()]
+
+
+def plot_extrudate(out: Path, pastes, seeds) -> Path:
+    """Cumulative extrudate volume fraction against extruded fraction (seed means)."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(pastes), figsize=(5.5 * len(pastes), 4.2), squeeze=False)
+    grid = np.linspace(0.02, 1.0, 40)
+    for ax, paste in zip(axes[0], pastes):
+        billets = []
+        for color, v in zip(_colors(len(VELOCITIES)), VELOCITIES):
+            for model, style in zip(MODELS, ("-", "--")):
+                runs = _runs_of(out, paste, v, model, seeds)
+                if not runs:
+                    continue
+                curves = []
+                for r in runs:
+                    solid, fluid = r["extruded_solid"], r["extruded_fluid"]
+                    share = solid / solid[-1]
+                    s = np.interp(grid, share, solid)
+                    f = np.interp(grid, share, fluid)
+                    curves.append(s / (s + f))
+                    billets.append(r.summary["billet_volume_fraction_mapped"])
+                curves = np.array(curves)
+                ax.plot(grid * np.mean([r["extruded_fraction"][-1] for r in runs]),
+                        curves.mean(axis=0), style, color=color,
+                        label=f"V = {v:.3g} d/t, {model}")
+        if billets:
+            ax.axhline(np.mean(billets), color="0.4", lw=0.8)
+            ax.axhspan(np.mean(billets) - 0.01, np.mean(billets) + 0.01, color="0.85", zorder=0,
+                       label="billet phi_0 +- 0.01")
+        ax.set_xlabel("extruded fraction of the billet's solid")
+        ax.set_ylabel("extrudate phi (accumulated solid / (solid + liquid))")
+        ax.set_title(f"{paste} paste (mean of {len(seeds)} seeds)")
+        ax.legend(fontsize=7)
+    path = out / "extrudate_vs_extruded.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def plot_force(out: Path, pastes, seeds) -> Path:
+    """Ram force against ram displacement, normalised by the second-quarter mean."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(pastes), figsize=(5.5 * len(pastes), 4.2), squeeze=False)
+    for ax, paste in zip(axes[0], pastes):
+        for color, v in zip(_colors(len(VELOCITIES)), VELOCITIES):
+            for model, style in zip(MODELS, ("-", "--")):
+                runs = _runs_of(out, paste, v, model, seeds)
+                if not runs:
+                    continue
+                x = runs[0]["ram_displacement"]
+                n = min(len(r["ram_force"]) for r in runs)
+                f = np.mean([r["ram_force"][:n] for r in runs], axis=0)
+                sel = (x[:n] >= 0.25 * x[n - 1]) & (x[:n] <= 0.5 * x[n - 1])
+                ref = f[sel].mean() if sel.any() and f[sel].mean() > 0 else np.nan
+                ax.plot(x[:n], f / ref, style, color=color, label=f"V = {v:.3g}, {model}")
+        ax.axhline(1.0, color="0.5", lw=0.6)
+        ax.set_xlabel("ram displacement x [d]")
+        ax.set_ylabel("F(x) / F(x_0) (x_0: second quarter of the stroke)")
+        ax.set_title(f"{paste} paste: ram force")
+        ax.legend(fontsize=7)
+    path = out / "ram_force.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def plot_maps(out: Path, pastes, seed) -> Path:
+    """The billet's volume fraction at the end, fastest and slowest ram, both models."""
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PolyCollection
+
+    from pastex.plots import read_cell_fields
+
+    cases = [(p, v, m) for p in pastes for v in (VELOCITIES[0], VELOCITIES[-1]) for m in MODELS]
+    fig, axes = plt.subplots(len(cases) // 2, 2, figsize=(11, 2.2 * len(cases) // 2 + 0.6),
+                             squeeze=False)
+    mappable = None
+    for ax, (paste, v, model) in zip(axes.ravel(), cases):
+        d = out / run_name(paste, v, model, seed) / "fields"
+        frames = sorted(d.glob("fields_*.vtu")) if d.is_dir() else []
+        ax.set_axis_off()
+        if not frames:
+            ax.set_title(f"{paste}, V = {v:.3g}, {model}: not run", fontsize=8)
+            continue
+        f = read_cell_fields(frames[-1])
+        phi = f.scalar("volume_fraction")
+        empty = ~np.isfinite(phi) | (phi <= 0)
+        coll = PolyCollection(f.polygons(), array=np.where(empty, np.nan, phi), cmap="magma",
+                              edgecolors="none")
+        coll.set_clim(0.45, 0.65)
+        coll.cmap.set_bad("0.8")
+        ax.add_collection(coll)
+        xmin, xmax, ymin, ymax = f.bounds()
+        ax.set_xlim(xmin, xmax)
+        ax.set_ylim(ymin, ymax)
+        ax.set_aspect("equal")
+        ax.set_title(f"{paste}, V = {v:.3g}, {model} (seed {seed}, end of stroke)", fontsize=8)
+        mappable = coll
+    if mappable is not None:
+        fig.colorbar(mappable, ax=axes.ravel().tolist(), shrink=0.8,
+                     label="volume fraction phi (grey: empty)")
+    path = out / "billet_maps.png"
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def plot_trends(out: Path, result: dict) -> Path:
+    """First-extrudate phi minus billet against ram velocity and against Pi."""
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    markers = {"yield": "o", "viscous": "s"}
+    for paste, entry in result["pastes"].items():
+        for model, fill in zip(MODELS, ("full", "none")):
+            vs, ys, es, pis = [], [], [], []
+            for v in VELOCITIES:
+                g = entry["series"].get(f"{model}_v{v:.4g}", {})
+                if not g.get("runs"):
+                    continue
+                vs.append(v)
+                ys.append(g["first_minus_billet"][0])
+                es.append(g["first_minus_billet"][1])
+                pis.append(g["migration_number"][0])
+            if not vs:
+                continue
+            kw = dict(marker=markers[paste], fillstyle=fill, capsize=3,
+                      label=f"{paste}, {model}")
+            a1.errorbar(vs, ys, yerr=es, **kw)
+            if model == "coupled":
+                a2.errorbar(pis, ys, yerr=es, **kw)
+        ks = [(g["migration_number"][0], g["first_minus_billet"]) for g in entry["k_scan"].values()
+              if g.get("runs")]
+        if ks:
+            a2.errorbar([k[0] for k in ks], [k[1][0] for k in ks], yerr=[k[1][1] for k in ks],
+                        marker=markers[paste], ls=":", fillstyle="left", capsize=3,
+                        label=f"{paste}, coupled, k scan at V = {VELOCITIES[0]:g}")
+    for ax in (a1, a2):
+        ax.set_xscale("log")
+        ax.axhspan(-0.01, 0.01, color="0.88", zorder=0)
+        ax.axhline(-0.02, color="0.6", lw=0.6, ls="--")
+        ax.set_ylabel("first third of extrudate: phi_out - phi_billet")
+        ax.legend(fontsize=7)
+    a1.set_xlabel("ram velocity V [d/time]")
+    a1.set_title("composition against ram speed (3-SE bars; grey: within 0.01)")
+    a2.set_xlabel("migration number Pi = k P / (mu V L)")
+    a2.set_title("composition against Pi")
+    path = out / "extrudate_vs_velocity.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def headline(result: dict) -> dict:
+    """The numbers docs/phase-migration.md quotes."""
+    line = {}
+    for paste, entry in result["pastes"].items():
+        for model in MODELS:
+            for tag, v in (("fast", VELOCITIES[0]), ("slow", VELOCITIES[-1])):
+                g = entry["series"].get(f"{model}_v{v:.4g}", {})
+                if g.get("runs"):
+                    line[f"{paste}_{model}_{tag}_first_minus_billet"] = g["first_minus_billet"]
+                    line[f"{paste}_{model}_{tag}_force_rise"] = g["force_rise"]
+                    line[f"{paste}_{model}_{tag}_ram_pressure"] = g["ram_pressure"]
+    return line
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default="runs/migration_study")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    ap.add_argument("--pastes", nargs="+", default=list(PASTES), choices=list(PASTES))
+    ap.add_argument("--plot-only", action="store_true", help="aggregate and plot what exists")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not args.plot_only:
+        run_all(plan(args.pastes, args.seeds), out, args.workers)
+    result = aggregate(out, args.pastes, args.seeds)
+    tmp = out / "migration_study.json.tmp"
+    tmp.write_text(json.dumps(result, indent=1, default=float) + "\n")
+    tmp.replace(out / "migration_study.json")
+    for plot in (plot_extrudate, plot_force):
+        print(plot(out, args.pastes, args.seeds))
+    print(plot_maps(out, args.pastes, args.seeds[0]))
+    print(plot_trends(out, result))
+    print(json.dumps({k: [round(x, 5) if math.isfinite(x) else None for x in v]
+                      for k, v in headline(result).items()}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
