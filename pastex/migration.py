@@ -7,8 +7,10 @@ and what remains of the billet. From them:
 * the **extrudate volume fraction** of a stretch of extrudate, accumulated solid
   over accumulated solid + fluid between two extruded fractions (the measure of
   a dried-and-weighed extrudate sample);
-* the **first** and **last** extrudate: the first and last third of the run's
-  extruded solid;
+* the **start-up** extrudate: the die land's initial content (the die volume
+  at the billet's volume fraction), pushed out while the ram takes up the
+  billet; then the **first** and **last** extrudate: the first and last third
+  of what follows;
 * the **ram force rise** F(x)/F(x_0): the mean ram force over the last quarter of
   the stroke over its mean over the second quarter (the first quarter is the
   start-up, while the ram takes up the billet's slack).
@@ -103,8 +105,9 @@ def run_metrics(run_dir) -> dict:
     -------
     dict
         ``billet`` (mapped initial billet volume fraction), ``extrudate``
-        (whole run), ``first`` and ``last`` (first and last third of the
-        extruded solid), ``first_minus_billet`` and ``extrudate_minus_billet``,
+        (whole run), ``startup`` (the die land's initial content, its share
+        ``startup_share`` of the extruded solid), ``first`` and ``last``
+        (first and last third of the rest), each also ``*_minus_billet``,
         ``billet_final`` (the barrel's mapped volume fraction at the end),
         ``extruded_fraction`` (of the billet's solid), ``force_rise``
         F(x)/F(x_0), ``force_second_quarter`` and ``force_last_quarter``
@@ -119,10 +122,16 @@ def run_metrics(run_dir) -> dict:
     f2 = _window_mean(x, force, 0.25 * stroke, 0.5 * stroke)
     f4 = _window_mean(x, force, 0.75 * stroke, stroke)
     billet = s.get("billet_volume_fraction_mapped", math.nan)
+    total = float(run["extruded_solid"][-1])
+    die = s["die_length"] * s["die_width"] * s["depth"] * billet
+    start = min(0.5, die / total) if total > 0 else math.nan
+    third = (1.0 - start) / 3.0
     out = {"billet": billet,
            "extrudate": extrudate_fraction_between(run, 0.0, 1.0),
-           "first": extrudate_fraction_between(run, 0.0, 1.0 / 3.0),
-           "last": extrudate_fraction_between(run, 2.0 / 3.0, 1.0),
+           "startup_share": start,
+           "startup": extrudate_fraction_between(run, 0.0, start),
+           "first": extrudate_fraction_between(run, start, start + third),
+           "last": extrudate_fraction_between(run, 1.0 - third, 1.0),
            "billet_final": s.get("billet_volume_fraction_final", math.nan),
            "extruded_fraction": s.get("extruded_fraction", math.nan),
            "force_second_quarter": f2, "force_last_quarter": f4,
@@ -134,6 +143,8 @@ def run_metrics(run_dir) -> dict:
                                / s["extruded_fluid"] if s.get("extruded_fluid") else math.nan),
            "wall_time_s": s.get("wall_time_s", math.nan)}
     out["first_minus_billet"] = out["first"] - billet
+    out["last_minus_billet"] = out["last"] - billet
+    out["startup_minus_billet"] = out["startup"] - billet
     out["extrudate_minus_billet"] = out["extrudate"] - billet
     return out
 

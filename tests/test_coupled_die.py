@@ -159,3 +159,31 @@ def test_the_uncoupled_baseline_does_not_conserve_its_fluid(tmp_path):
     rows = list(csv.DictReader(open(out / "coupling.csv")))
     # no Darcy flow: the fluid only leaves with the solid
     assert all(float(r["fluid_out_darcy"]) == 0.0 for r in rows)
+
+
+def test_cavitation_gas_is_carried_and_the_liquid_conserved(tmp_path):
+    # a frictional billet at its jamming fraction must dilate to flow: with a
+    # cavitation pressure the liquid it cannot draw becomes gas, which the
+    # particles carry out of the die. The liquid then balances to solver
+    # tolerance (extruded + remaining = initial), and the gas made equals the
+    # gas extruded plus the gas left
+    case = tmp_path / "case.toml"
+    case.write_text(derived_case(EXAMPLE, seed=2, drive={"ram_stroke": 2.5, "ram_velocity": 0.5},
+                                 contact={"friction": 1.0}, paste={"fill_fraction": 0.585},
+                                 run={"field_frames": 0},
+                                 coupling={"interval": 10, "cavitation_pressure": -0.2,
+                                           "permeability_scale": 0.3}))
+    out = tmp_path / "out"
+    assert main(["run", str(case), "--out", str(out), "--quiet"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    solid0, solid1, solid_out, fluid0, fluid1, fluid_out = _volumes(s)
+    assert s["cavitated_volume_total"] > 1e-3 * fluid0        # the test makes gas
+    assert solid1 + solid_out == pytest.approx(solid0, rel=1e-12)
+    assert abs(fluid1 + fluid_out - fluid0) < 1e-8 * fluid0
+    assert s["gas_out_total"] + s["gas_remaining"] == pytest.approx(
+        s["cavitated_volume_total"], rel=1e-9, abs=1e-12 * fluid0)
+    assert s["gas_remaining"] >= 0 and s["gas_out_total"] >= -1e-12 * fluid0
+    rows = list(csv.DictReader(open(out / "coupling.csv")))
+    # the pressure never falls below the cavitation pressure
+    assert min(float(r["pore_pressure_min"]) for r in rows) >= -0.2 - 1e-9
+    assert s["fluid_balance_error_max_relative"] < 1e-6

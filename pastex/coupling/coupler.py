@@ -295,6 +295,7 @@ class PoreCoupler:
         self.inserted_fraction = inserted_fraction
         #: velocity relaxation time of a background drag on the particles [time]
         self.damping_time = damping_time
+        self._open_region = open_region
         self.map = KernelMap(mesh, kernel_width, depth=depth, open_region=open_region,
                              periodic_x=periodic_x)
         self.map.check_kernel(0.0)
@@ -358,6 +359,7 @@ class PoreCoupler:
         self._open_members = {n: np.isin(self._open_faces, s.boundary_faces[n])
                               for n in self.open_boundaries}
         m = self.map
+        self._coverage_inside = self._inside_coverage() if len(open_faces) else None
         # neighbour of each cell one cell further along the push of the moving boundary
         if self.moving is not None:
             i = np.stack([m.cell_ix, m.cell_iy], axis=1)
@@ -365,6 +367,26 @@ class PoreCoupler:
             ok = (i >= 0).all(axis=1) & (i[:, 0] < m.table.shape[0]) & (i[:, 1] < m.table.shape[1])
             self._ahead = np.full(m.n_cells, -1, np.int64)
             self._ahead[ok] = m.table[i[ok, 0], i[ok, 1]]
+
+    def _inside_coverage(self, per_axis=8):
+        """Share of a uniform paste filling the mesh that maps onto each cell [-].
+
+        1 inside; below 1 in the cells at an open boundary, whose kernels
+        reach past it. The paste leaving through an open boundary is
+        composed as the paste inside it: mapped from the particles inside
+        only and divided by this, the exit cells' volume fraction does not
+        depend on what the extrudate does beyond the exit (there it spreads
+        freely and maps loosely).
+        """
+        m = self.map
+        u = (np.arange(per_axis) + 0.5) / per_axis
+        fx, fy = np.meshgrid(u, u, indexing="ij")
+        lo, hi = m.cell_lo, m.cell_hi
+        px = lo[:, 0, None] + (hi - lo)[:, 0, None] * fx.ravel()[None, :]
+        py = lo[:, 1, None] + (hi - lo)[:, 1, None] * fy.ravel()[None, :]
+        vol = np.repeat(m.cell_volumes / per_axis ** 2, per_axis ** 2)
+        w = m.weights(np.column_stack([px.ravel(), py.ravel()]))
+        return w.spread(vol) / m.cell_volumes
 
     def _ram_distance(self, solver, position):
         """The ram condition at the real face, not at the mesh face next to it."""
@@ -524,9 +546,18 @@ class PoreCoupler:
         if new.any() and self.inserted_fraction:
             phi_in = self.inserted_fraction
             injected = w1.spread(np.where(new, a["volume"], 0.0)) * (1.0 - phi_in) / phi_in
-        # liquid moves with the solid where no gas fills the pores
+        # liquid moves with the solid where no gas fills the pores; through an
+        # open boundary at the composition of the paste inside it
         gas_share = _ratio(g1, avail1, active & (avail1 > 0))
-        adv_cell, adv_by_open = self._advective(phi + gas_share, u_s, active)
+        occupied = phi + gas_share
+        leaving = occupied
+        if self._coverage_inside is not None:
+            inside = ~np.asarray(self._open_region(a["x"][:, 0], a["x"][:, 1]), bool)
+            own = np.column_stack([a["volume"], self._gas_of(a["id"])]) * inside[:, None]
+            vs_in, g_in = w1.spread(own).T
+            cover = self._coverage_inside * avail1
+            leaving = _ratio(vs_in + g_in, cover, active & (cover > 0))
+        adv_cell, adv_by_open = self._advective(occupied, u_s, active, leaving)
         adv_out = sum(adv_by_open.values())
         # solid that crossed the open boundaries (kernel share carried out)
         solid_in = (float(np.where(new, a["volume"], 0.0) @ w1.share_in_domain())
@@ -599,15 +630,19 @@ class PoreCoupler:
         self.rows.append(row)
         return row
 
-    def _gas_cells(self, weights, ids):
-        """Gas volume per cell of particles ``ids`` mapped with ``weights`` [d^3]."""
-        if not self._gas_by_id.any():
-            return np.zeros(self.map.n_cells)
+    def _gas_of(self, ids):
+        """Gas volume each particle of ``ids`` carries [d^3]."""
         ids = np.asarray(ids, np.int64)
         g = np.zeros(len(ids))
         known = ids < len(self._gas_by_id)
         g[known] = self._gas_by_id[ids[known]]
-        return weights.spread(g)
+        return g
+
+    def _gas_cells(self, weights, ids):
+        """Gas volume per cell of particles ``ids`` mapped with ``weights`` [d^3]."""
+        if not self._gas_by_id.any():
+            return np.zeros(self.map.n_cells)
+        return weights.spread(self._gas_of(ids))
 
     def _carry_gas(self, w1, a, vs1, g1, made):
         """Hand the gas made (or collapsed) in each cell to its particles; gas per cell after.
@@ -677,9 +712,14 @@ class PoreCoupler:
         force = self._set_forces(a, w1)
         return applied, cav, darcy_out, flows, solve_time, force
 
-    def _advective(self, phi, u_s, active):
-        """Fluid carried with the solid: per cell net outflow, and out per open boundary [d^3/time]."""
+    def _advective(self, phi, u_s, active, phi_open=None):
+        """Fluid carried with the solid: per cell net outflow, and out per open boundary [d^3/time].
+
+        ``phi`` is the occupied (solid + gas) share of each cell; through the
+        open faces ``phi_open`` (default ``phi``).
+        """
         flux_density = (1.0 - phi)[:, None] * u_s          # (n_cells, 2)
+        open_density = flux_density if phi_open is None else (1.0 - phi_open)[:, None] * u_s
         fi = self._fi
         c1, c2 = self._c1, self._c2
         both = active[c1[fi]] & active[c2[fi]]
@@ -691,7 +731,7 @@ class PoreCoupler:
         of = self._open_faces
         on = active[c1[of]]
         of = of[on]
-        q_open = np.einsum("ij,ij->i", flux_density[c1[of]], self._normals[of]) * \
+        q_open = np.einsum("ij,ij->i", open_density[c1[of]], self._normals[of]) * \
             self._areas[of] * self.depth
         out += np.bincount(c1[of], q_open, n)
         by_name = {name: float(q_open[member[on]].sum())

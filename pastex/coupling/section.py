@@ -41,10 +41,10 @@ class CouplingSection:
                                       lo_open=True)
     permeability_value: float | None = param(None, "d^2", "k of the constant model", lo=0,
                                              lo_open=True, optional=True)
-    outlet: str = param("seepage", "-", "die exit: seepage (a surface to air: fluid seeps out "
-                        "at p = 0, none is drawn in; suction inside closes the face) or "
-                        "reservoir (p = 0 fixed: a liquid bath that also feeds a paste in "
-                        "suction)", choices=OUTLETS)
+    outlet: str = param("reservoir", "-", "extrusion: the die exit, reservoir (p = 0 fixed: a "
+                        "liquid bath, which also feeds a paste in suction; the validated "
+                        "default) or seepage (a surface to air: fluid seeps out at p = 0, none "
+                        "is drawn in; suction inside closes the face)", choices=OUTLETS)
     ram_drained: bool = param(False, "-", "ram (or piston) face drained (p = 0) instead of "
                               "impermeable")
     mobility_factor: float = param(1.0, "-", "implicit scheme: multiplier on the estimated "
@@ -56,7 +56,7 @@ class CouplingSection:
                                "1 strongest: use 1 at very small k, where cell-scale noise "
                                "piles up on long runs (docs/coupling.md)", lo=0)
 
-    track_fluid: bool = param(False, "-", "with enabled = false: map the particles every "
+    track_fluid: bool = param(False, "-", "extrusion, with enabled = false: map the particles every "
                               "interval and account for the fluid that moves with them (no "
                               "pore pressure, no drag): the baseline's extrudate composition "
                               "and the fluid it does not conserve (docs/phase-migration.md)")
