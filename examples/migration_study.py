@@ -61,11 +61,11 @@ BASE = HERE / "migration_billet.toml"
 #: the two pastes: case keys and the permeability scales of their scan
 PASTES = {
     "yield": {"contact": {"friction": 1.0}, "paste": {"fill_fraction": 0.585},
-              "coupling": {"cavitation_pressure": -1.0, "permeability_scale": 0.1},
-              "k_scan": (0.01, 0.1, 1.0)},
+              "coupling": {"cavitation_pressure": -1.0, "permeability_scale": 1.0},
+              "k_scan": (0.1, 1.0, 10.0)},
     "viscous": {"contact": {"friction": 0.0}, "paste": {"fill_fraction": 0.55},
-                "coupling": {"cavitation_pressure": -1.0, "permeability_scale": 1.0},
-                "k_scan": (0.1, 1.0, 10.0)},
+                "coupling": {"cavitation_pressure": -1.0, "permeability_scale": 10.0},
+                "k_scan": (1.0, 10.0, 100.0)},
 }
 #: ram velocities [d/time], 30x
 VELOCITIES = (0.5, 0.1, 0.5 / 30.0)

@@ -48,6 +48,7 @@ import math
 import time
 
 import numpy as np
+import scipy.sparse as sp
 
 from pastex.coupling.mapping import KernelMap
 from pastex.coupling.mobility import GradientMobility
@@ -858,7 +859,10 @@ class PoreCoupler:
             with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
                 return s._assemble(np.where(active, conductance_k, 1.0), zero, slope, zero)[0]
 
-        a_total = assemble(k + self.mu * mobility)          # A = A_k + A_2
+        a_k = assemble(k)
+        a_2 = self._mobility_operator(self.mu * mobility)
+        # A = A_k + A_2 on the solver's fixed pattern (its banded factor needs it)
+        a_total = sp.csr_matrix((a_k.data + a_2.data, a_k.indices, a_k.indptr), shape=a_k.shape)
         a_felt = self.corrector.operator(mobility)          # A_G
         solve = s.factorized(a_total)
         m = self.settings.unfelt_filter
@@ -867,8 +871,6 @@ class PoreCoupler:
             # (A and A_k carry the same cavitation penalty, which cancels): per mode r^m
             # times D, r = d/(a_k + a_2) in [0, 1] (1 for the odd-even mode,
             # ~(kappa h)^2/4 for smooth ones)
-            a_k = assemble(k)
-
             def unfelt(v):
                 return a_total @ v - a_k @ v - a_felt @ v
 
@@ -880,6 +882,29 @@ class PoreCoupler:
         # what dp does to the solid's source over a full interval (A_G dp)
         self._effect_prev = a_felt @ dp
         return p_old + dp
+
+    def _mobility_operator(self, conductance):
+        """Two-point operator A_2 of the skeleton's mobility (times mu) on this step's domain.
+
+        Like the Darcy operator but with every seepage face held at dp = 0,
+        closed or open: the solid feels the outside pressure through a
+        closed face's menisci although no liquid crosses it.
+        """
+        from pastex.solvers.darcy import _FIXED
+
+        s = self.solver
+        faces = s._ext_active[s._seepage[s._ext_active]]
+        kinds = s._kind[faces].copy()
+        s._kind[faces] = _FIXED
+        s._face_sets()
+        try:
+            zero = np.zeros(self.map.n_cells)
+            with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+                matrix = s._assemble(np.where(s.active, conductance, 1.0), zero, zero, zero)[0]
+        finally:
+            s._kind[faces] = kinds
+            s._face_sets()
+        return matrix
 
     def _response(self, T):
         """Predictor weight and velocity response time of the particles over T.

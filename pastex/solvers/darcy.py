@@ -1037,7 +1037,9 @@ class DarcySolver:
 
         Interior faces get the value that makes the two half-cell fluxes
         equal; boundary faces their fixed value or the value their flux
-        implies; faces of inactive cells 0, ram faces per ram condition.
+        implies (seepage faces, open or closed, the outside pressure: a
+        closed one's menisci hold the suction); faces of inactive cells 0,
+        ram faces per ram condition.
         """
         sol = self._need_solution()
         p, k, mu = self.pressure, sol["k"], self.viscosity
@@ -1050,8 +1052,10 @@ class DarcySolver:
         ext = self._ext_active
         kind = self._kind[ext]
         pc = p[c1[ext]]
+        # a seepage face holds the outside pressure whether open or closed:
+        # closed, its menisci carry the suction inside and pull on the solid
         pf[ext] = np.where(
-            kind == _FIXED, self._p_b[ext],
+            (kind == _FIXED) | self._seepage[ext], self._p_b[ext],
             pc + np.where(kind == _FLUX, self._g_b[ext] * mu * self._d1[ext]
                           / k[c1[ext]], 0.0))
         rf, rc = self._ram_faces, self._ram_cell

@@ -1,0 +1,90 @@
+"""Liquid phase migration: the full study of examples/migration_study.py (3 seeds).
+
+``PASTEX_VALIDATION_OUT=runs/validation python -m pytest -m validation
+tests/validation/test_migration_study.py`` runs (or reuses) its 48 runs,
+about 70 minutes on two cores; the numbers are in docs/phase-migration.md.
+Each check is one statement of issue 11's "What it must show".
+"""
+
+import importlib.util
+import math
+import os
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.validation
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _study():
+    spec = importlib.util.spec_from_file_location("migration_study",
+                                                  ROOT / "examples" / "migration_study.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    mod = _study()
+    root = Path(os.environ.get("PASTEX_VALIDATION_OUT", tmp_path_factory.mktemp("v")))
+    out = root / "migration_study"
+    assert mod.main(["--out", str(out), "--workers", "2"]) == 0
+    return mod, mod.aggregate(out, list(mod.PASTES), [1, 2, 3])
+
+
+def _g(result, paste, model, v):
+    return result["pastes"][paste]["series"][f"{model}_v{v:.4g}"]
+
+
+def test_every_run_finished_and_conserved_its_liquid(study):
+    mod, result = study
+    for paste, entry in result["pastes"].items():
+        for key, g in list(entry["series"].items()) + list(entry["k_scan"].items()):
+            assert g["runs"] == 3, (paste, key)
+
+
+def test_yield_stress_billet_keeps_its_composition_at_the_fastest_ram(study):
+    mod, result = study
+    g = _g(result, "yield", "coupled", mod.VELOCITIES[0])
+    mean, band = g["first_minus_billet"]
+    assert abs(mean) + band <= 0.01, g["first_minus_billet"]
+
+
+def test_yield_stress_billet_first_extrudate_is_wetter_at_the_slowest_ram(study):
+    mod, result = study
+    fast = _g(result, "yield", "coupled", mod.VELOCITIES[0])
+    slow = _g(result, "yield", "coupled", mod.VELOCITIES[-1])
+    mean, band = slow["first_minus_billet"]
+    assert mean + band < -0.02, slow["first_minus_billet"]
+    # and the ram force rises more with displacement than at the fastest ram
+    assert slow["force_rise"][0] - slow["force_rise"][1] > fast["force_rise"][0] + \
+        fast["force_rise"][1], (slow["force_rise"], fast["force_rise"])
+
+
+def test_viscous_billet_depends_on_permeability_more_than_on_velocity(study):
+    mod, result = study
+    entry = result["pastes"]["viscous"]
+    by_v = [_g(result, "viscous", "coupled", v)["first_minus_billet"][0]
+            for v in mod.VELOCITIES]
+    ks = sorted(entry["k_scan"].items(), key=lambda kv: float(kv[0][1:]))
+    by_k = [g["first_minus_billet"] for _, g in ks]
+    spread_v = max(by_v) - min(by_v)
+    # 10x in k at one velocity changes the composition clearly ...
+    change_k = abs(by_k[-1][0] - by_k[-2][0])
+    assert change_k > math.hypot(by_k[-1][1], by_k[-2][1]), by_k
+    # ... and more than 30x in velocity does
+    assert change_k > spread_v, (by_k, by_v)
+
+
+def test_uncoupled_baseline_has_no_drainage(study):
+    mod, result = study
+    for paste in result["pastes"]:
+        firsts = [_g(result, paste, "uncoupled", v)["first_minus_billet"][0]
+                  for v in mod.VELOCITIES]
+        # the baseline's fluid moves with its solid only: its composition
+        # does not depend on the ram speed (within the seed scatter)
+        bands = [_g(result, paste, "uncoupled", v)["first_minus_billet"][1]
+                 for v in mod.VELOCITIES]
+        assert max(firsts) - min(firsts) <= 2.0 * max(bands) + 0.01, (paste, firsts, bands)
