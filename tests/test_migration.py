@@ -1,0 +1,111 @@
+"""Liquid phase migration: the measures, and the velocity trend on a tiny billet (CI-sized).
+
+The full study (three seeds, 30x in velocity, 100x in permeability) is
+tests/validation/test_migration_study.py; docs/phase-migration.md has its numbers.
+"""
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pastex.case import derived_case
+from pastex.cli import main
+from pastex.errors import InputError
+from pastex.migration import extrudate_fraction_between, mean_band, read_run, run_metrics
+
+BILLET = Path(__file__).resolve().parent.parent / "examples" / "migration_billet.toml"
+
+
+def _fake_run(tmp_path, solid, fluid, force, billet=0.6):
+    """A run directory with the tracked columns (a ram at 1 d per row)."""
+    rows = [{"time": float(i + 1), "ram_displacement": float(i + 1), "ram_force": f,
+             "ram_force_pore": 0.5 * f, "extruded_solid": s, "extruded_fluid": fl,
+             "extruded_fraction": s / 100.0, "billet_volume_fraction_mapped": billet}
+            for i, (s, fl, f) in enumerate(zip(solid, fluid, force))]
+    with open(tmp_path / "timeseries.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    summary = {"billet_volume_fraction_mapped": billet, "die_length": 1.0, "die_width": 1.0,
+               "depth": 1.0, "extruded_fluid": fluid[-1], "cavitated_volume_total": 0.0,
+               "ram_velocity": 0.1, "ram_pressure": 1.0}
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    return tmp_path
+
+
+def test_extrudate_fraction_of_a_stretch_and_the_force_rise(tmp_path):
+    # 8 rows of 10 solid each; the first half carries 10 fluid per row, the
+    # second 5: the first half is at 0.5, the second at 2/3
+    solid = np.arange(1, 9) * 10.0
+    fluid = np.cumsum([10.0] * 4 + [5.0] * 4)
+    force = [1.0, 1.0, 2.0, 2.0, 3.0, 3.0, 4.0, 4.0]
+    run = read_run(_fake_run(tmp_path, solid, fluid, force))
+    assert extrudate_fraction_between(run, 0.0, 0.5) == pytest.approx(0.5, rel=1e-12)
+    assert extrudate_fraction_between(run, 0.5, 1.0) == pytest.approx(2 / 3, rel=1e-12)
+    # interpolated within rows: a quarter of the way is still in the wet part
+    assert extrudate_fraction_between(run, 0.1, 0.3) == pytest.approx(0.5, rel=1e-12)
+    m = run_metrics(tmp_path)
+    # start-up = the die land (1 d^3 at 0.6: 0.6 of 80 solid), then thirds
+    assert m["startup_share"] == pytest.approx(0.6 / 80.0)
+    assert m["last"] == pytest.approx(2 / 3, rel=1e-12)
+    assert m["last_minus_billet"] == pytest.approx(2 / 3 - 0.6, rel=1e-12)
+    # stroke 8: second quarter x in [2, 4] -> F 1, 2, 2; last quarter [6, 8] -> 3, 4, 4
+    assert m["force_rise"] == pytest.approx((11 / 3) / (5 / 3), rel=1e-12)
+
+
+def test_mean_band_is_three_standard_errors():
+    mean, band = mean_band([1.0, 2.0, 3.0, float("nan"), None])
+    assert mean == 2.0 and band == pytest.approx(3.0 * 1.0 / np.sqrt(3.0))
+    assert mean_band([5.0]) == (5.0, 0.0)
+
+
+def test_untracked_run_is_refused_by_name(tmp_path):
+    (tmp_path / "summary.json").write_text("{}")
+    (tmp_path / "timeseries.csv").write_text("time,ram_force\n1,2\n")
+    with pytest.raises(InputError, match="track_fluid"):
+        read_run(tmp_path)
+
+
+# --------------------------------------------------------------------------
+# the velocity trend of the yield-stress billet (two velocities, tiny billet)
+
+TINY = dict(die={"barrel_length": 30.0}, run={"intervals": 8, "field_frames": 0,
+                                                "compaction_steps": 3000})
+VELOCITIES = (0.5, 0.05)
+
+
+@pytest.fixture(scope="module")
+def tiny_runs(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("migration")
+    out = {}
+    for v in VELOCITIES:
+        case = tmp / f"v{v}.toml"
+        case.write_text(derived_case(BILLET, drive={"ram_velocity": v, "ram_stroke": 4.0},
+                                     coupling={"permeability_scale": 0.1}, **TINY))
+        assert main(["run", str(case), "--out", str(tmp / f"v{v}"), "--quiet"]) == 0
+        out[v] = tmp / f"v{v}"
+    return out
+
+
+def test_yield_stress_billet_keeps_its_pressure_as_the_ram_slows(tiny_runs):
+    # a paste with a yield stress: the ram pressure falls much less than the
+    # ram speed (a viscous paste's would fall 10x), so Pi = k P/(mu V L)
+    # grows as the ram slows: migration is a slow-ram problem
+    fast, slow = (run_metrics(tiny_runs[v]) for v in VELOCITIES)
+    assert slow["ram_pressure"] > 0.2 * fast["ram_pressure"] > 0
+    assert slow["migration_number"] > 2.0 * fast["migration_number"]
+    # and the ram force rises more over the stroke at the slow ram
+    assert slow["force_rise"] > fast["force_rise"]
+
+
+def test_liquid_balances_and_gas_stays_small_in_the_tiny_billet(tiny_runs):
+    for v in VELOCITIES:
+        s = json.loads((tiny_runs[v] / "summary.json").read_text())
+        assert abs(s["fluid_remaining"] + s["extruded_fluid"] - s["fluid_initial"]) < \
+            1e-8 * s["fluid_initial"]
+        # the seepage exit and the inside-composition outflow keep cavitation
+        # to a fraction of the liquid extruded
+        assert s["cavitated_volume_total"] < 0.5 * s["extruded_fluid"], v
