@@ -1024,6 +1024,39 @@ def ram_plot(ts: dict, summary: dict, path) -> Path:
     return _save(fig, path)
 
 
+def migration_plot(ts: dict, summary: dict, path) -> Path:
+    """Extrudate composition and the billet's volume fraction of a tracked run.
+
+    Left: the volume fraction (solid / (solid + liquid)) of each interval's
+    extrudate and of all extrudate so far, against the extruded fraction of
+    the billet's solid, with the billet's phi_0 +- 0.01. Right: the barrel's
+    mapped volume fraction over the run.
+    """
+    solid, fluid = ts["extruded_solid"], ts["extruded_fluid"]
+    frac = ts["extruded_fraction"] if "extruded_fraction" in ts else solid / max(solid[-1], 1e-300)
+    ds, df = np.diff(np.concatenate([[0.0], solid])), np.diff(np.concatenate([[0.0], fluid]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        interval = np.where(ds + df > 0, ds / (ds + df), np.nan)
+        cumulative = np.where(solid + fluid > 0, solid / (solid + fluid), np.nan)
+    phi0 = summary.get("billet_volume_fraction_mapped")
+    fig, (a1, a2) = _subplots(1, 2, figsize=(10, 3.8))
+    a1.plot(frac, interval, ".", color="0.5", ms=4, label="each interval")
+    a1.plot(frac, cumulative, "-", color="C3", label="all extrudate so far")
+    if phi0 is not None:
+        a1.axhline(phi0, color="k", lw=0.8)
+        a1.axhspan(phi0 - 0.01, phi0 + 0.01, color="0.88", zorder=0, label="billet phi_0 +- 0.01")
+    a1.set_xlabel("extruded fraction of the billet's solid")
+    a1.set_ylabel("extrudate phi = solid / (solid + liquid)")
+    a1.legend(fontsize=8)
+    a1.set_title("coupled" if summary.get("coupling") else "uncoupled (fluid tracked)")
+    a2.plot(ts["time"], ts["billet_volume_fraction_mapped"], color="C0")
+    a2.set_xlabel("time [tau]")
+    a2.set_ylabel("billet (barrel) mapped phi")
+    a2.set_title("the billet")
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.2, top=0.9, wspace=0.3)
+    return _save(fig, path)
+
+
 def plot_extrusion(run_dir, out_dir, summary: dict | None = None,
                    frame: int | None = None) -> list[Path]:
     """Maps, centreline profiles and time series of an extrusion run.
@@ -1089,6 +1122,9 @@ def plot_extrusion(run_dir, out_dir, summary: dict | None = None,
         written.append(timeseries_plot(ts, summary, out_dir / "timeseries.png"))
         if all(k in ts and ts[k].dtype.kind == "f" for k in ("ram_displacement", "ram_pressure")):
             written.append(ram_plot(ts, summary, out_dir / "ram.png"))
+        if all(k in ts and ts[k].dtype.kind == "f"
+               for k in ("extruded_solid", "extruded_fluid", "billet_volume_fraction_mapped")):
+            written.append(migration_plot(ts, summary, out_dir / "migration.png"))
     else:
         _skip("timeseries.png", f"no {run_dir / 'timeseries.csv'}")
     return written

@@ -1081,6 +1081,9 @@ class ExtrusionRun:
             # for extrudate_volume_fraction_outlet, and what is left of it
             out["billet_volume_fraction_mapped"] = self.coupler.initial_volume_fraction(
                 self.barrel_cells)
+            # the die land's initial content: the first extrudate (start-up)
+            out["die_volume_fraction_mapped"] = self.coupler.initial_volume_fraction(
+                ~self.barrel_cells)
             last = self._extruded_row(rows[-1])
             out["billet_volume_fraction_final"] = last["billet_volume_fraction_mapped"]
             initial = self.coupler.initial
