@@ -354,6 +354,48 @@ def plot_trends(out: Path, result: dict) -> Path:
     return path
 
 
+def _pm(pair, digits=3) -> str:
+    mean, band = pair
+    if mean is None or not math.isfinite(mean):
+        return "-"
+    return f"{mean:+.{digits}f} +- {band:.{digits}f}" if band else f"{mean:+.{digits}f}"
+
+
+def markdown_tables(result: dict) -> str:
+    """The study's results as Markdown tables (docs/phase-migration.md)."""
+    lines = []
+    head = ("| V [d/time] | model | runs | first - phi_0 | last - phi_0 | start-up - phi_0 | "
+            "F(x)/F(x_0) | ram pressure | Pi | gas made / liquid out | wall [min] |")
+    for paste, entry in result["pastes"].items():
+        lines += [f"**{paste}** paste: phi_0 {entry['phi_0']}, mu_p {entry['mu_p']}, "
+                  f"cavitation pressure {entry['cavitation_pressure']}, permeability scale "
+                  f"{entry['permeability_scale']} (mapped billet phi "
+                  f"{_first(entry, 'billet'):.4f})", "", head, "|" + "---|" * 11]
+        rows = [(v, m, entry["series"].get(f"{m}_v{v:.4g}", {})) for v in VELOCITIES
+                for m in MODELS]
+        rows += [(VELOCITIES[0], f"coupled, k x {k[1:]}", g) for k, g in entry["k_scan"].items()
+                 if float(k[1:]) != entry["permeability_scale"]]
+        for v, m, g in rows:
+            if not g.get("runs"):
+                lines.append(f"| {v:.4g} | {m} | 0 | | | | | | | | |")
+                continue
+            lines.append(
+                f"| {v:.4g} | {m} | {g['runs']} | {_pm(g['first_minus_billet'])} | "
+                f"{_pm(g['last_minus_billet'])} | {_pm(g['startup_minus_billet'])} | "
+                f"{_pm(g['force_rise'], 2)} | {_pm(g['ram_pressure'], 2)} | "
+                f"{_pm(g['migration_number'], 4)} | {_pm(g['cavitated_share'], 2)} | "
+                f"{g['wall_time_s'][0] / 60:.1f} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _first(entry, key):
+    for g in entry["series"].values():
+        if g.get("runs"):
+            return g[key][0]
+    return math.nan
+
+
 def headline(result: dict) -> dict:
     """The numbers docs/phase-migration.md quotes."""
     line = {}
@@ -375,6 +417,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--pastes", nargs="+", default=list(PASTES), choices=list(PASTES))
     ap.add_argument("--plot-only", action="store_true", help="aggregate and plot what exists")
+    ap.add_argument("--table", action="store_true",
+                    help="also print the results as Markdown tables")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -388,6 +432,8 @@ def main(argv=None) -> int:
         print(plot(out, args.pastes, args.seeds))
     print(plot_maps(out, args.pastes, args.seeds[0]))
     print(plot_trends(out, result))
+    if args.table:
+        print(markdown_tables(result))
     print(json.dumps({k: [round(x, 5) if math.isfinite(x) else None for x in v]
                       for k, v in headline(result).items()}))
     return 0

@@ -72,8 +72,8 @@ def test_untracked_run_is_refused_by_name(tmp_path):
 # --------------------------------------------------------------------------
 # the velocity trend of the yield-stress billet (two velocities, tiny billet)
 
-TINY = dict(die={"barrel_length": 30.0}, run={"intervals": 8, "field_frames": 0,
-                                                "compaction_steps": 3000})
+TINY = dict(die={"barrel_length": 30.0},
+            run={"intervals": 8, "field_frames": 0, "compaction_steps": 3000})
 VELOCITIES = (0.5, 0.05)
 
 

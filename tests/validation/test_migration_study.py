@@ -31,7 +31,7 @@ def study(tmp_path_factory):
     root = Path(os.environ.get("PASTEX_VALIDATION_OUT", tmp_path_factory.mktemp("v")))
     out = root / "migration_study"
     assert mod.main(["--out", str(out), "--workers", "2"]) == 0
-    return mod, mod.aggregate(out, list(mod.PASTES), [1, 2, 3])
+    return mod, mod.aggregate(out, list(mod.PASTES), [1, 2, 3]), out
 
 
 def _g(result, paste, model, v):
@@ -39,21 +39,21 @@ def _g(result, paste, model, v):
 
 
 def test_every_run_finished_and_conserved_its_liquid(study):
-    mod, result = study
+    mod, result, out = study
     for paste, entry in result["pastes"].items():
         for key, g in list(entry["series"].items()) + list(entry["k_scan"].items()):
             assert g["runs"] == 3, (paste, key)
 
 
 def test_yield_stress_billet_keeps_its_composition_at_the_fastest_ram(study):
-    mod, result = study
+    mod, result, out = study
     g = _g(result, "yield", "coupled", mod.VELOCITIES[0])
     mean, band = g["first_minus_billet"]
     assert abs(mean) + band <= 0.01, g["first_minus_billet"]
 
 
 def test_yield_stress_billet_first_extrudate_is_wetter_at_the_slowest_ram(study):
-    mod, result = study
+    mod, result, out = study
     fast = _g(result, "yield", "coupled", mod.VELOCITIES[0])
     slow = _g(result, "yield", "coupled", mod.VELOCITIES[-1])
     mean, band = slow["first_minus_billet"]
@@ -64,7 +64,7 @@ def test_yield_stress_billet_first_extrudate_is_wetter_at_the_slowest_ram(study)
 
 
 def test_viscous_billet_depends_on_permeability_more_than_on_velocity(study):
-    mod, result = study
+    mod, result, out = study
     entry = result["pastes"]["viscous"]
     by_v = [_g(result, "viscous", "coupled", v)["first_minus_billet"][0]
             for v in mod.VELOCITIES]
@@ -79,12 +79,20 @@ def test_viscous_billet_depends_on_permeability_more_than_on_velocity(study):
 
 
 def test_uncoupled_baseline_has_no_drainage(study):
-    mod, result = study
+    # the baseline's liquid moves with its solid only (no Darcy flow at any
+    # velocity); what changes its extrudate's composition is the liquid it
+    # does not conserve as its paste dilates or compacts (fluid_created_total)
+    import csv
+    import json
+
+    mod, result, out = study
     for paste in result["pastes"]:
-        firsts = [_g(result, paste, "uncoupled", v)["first_minus_billet"][0]
-                  for v in mod.VELOCITIES]
-        # the baseline's fluid moves with its solid only: its composition
-        # does not depend on the ram speed (within the seed scatter)
-        bands = [_g(result, paste, "uncoupled", v)["first_minus_billet"][1]
-                 for v in mod.VELOCITIES]
-        assert max(firsts) - min(firsts) <= 2.0 * max(bands) + 0.01, (paste, firsts, bands)
+        for v in mod.VELOCITIES:
+            for seed in (1, 2, 3):
+                d = out / mod.run_name(paste, v, "uncoupled", seed)
+                rows = list(csv.DictReader(open(d / "coupling.csv")))
+                assert all(float(r["fluid_out_darcy"]) == 0.0 for r in rows)
+                s = json.loads((d / "summary.json").read_text())
+                gap = s["fluid_remaining"] + s["extruded_fluid"] - s["fluid_initial"]
+                assert gap == pytest.approx(s["fluid_created_total"], rel=1e-6,
+                                            abs=1e-9 * s["fluid_initial"])
