@@ -197,6 +197,32 @@ def _runs_of(out, paste, v, model, seeds):
             if (out / run_name(paste, v, model, s) / "summary.json").is_file()]
 
 
+def _series(out, paste, seeds):
+    """(colour, velocity, model, line style, runs) of each curve with runs."""
+    for color, v in zip(_colors(len(VELOCITIES)), VELOCITIES):
+        for model, style in zip(MODELS, ("-", "--")):
+            runs = _runs_of(out, paste, v, model, seeds)
+            if runs:
+                yield color, v, model, style, runs
+
+
+def _label(ax, xlabel, ylabel, title):
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+
+
+def _finish(fig, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
 def plot_extrudate(out: Path, pastes, seeds) -> Path:
     """Cumulative extrudate volume fraction against extruded fraction (seed means)."""
     import matplotlib.pyplot as plt
@@ -205,36 +231,26 @@ def plot_extrudate(out: Path, pastes, seeds) -> Path:
     grid = np.linspace(0.02, 1.0, 40)
     for ax, paste in zip(axes[0], pastes):
         billets = []
-        for color, v in zip(_colors(len(VELOCITIES)), VELOCITIES):
-            for model, style in zip(MODELS, ("-", "--")):
-                runs = _runs_of(out, paste, v, model, seeds)
-                if not runs:
-                    continue
-                curves = []
-                for r in runs:
-                    solid, fluid = r["extruded_solid"], r["extruded_fluid"]
-                    share = solid / solid[-1]
-                    s = np.interp(grid, share, solid)
-                    f = np.interp(grid, share, fluid)
-                    curves.append(s / (s + f))
-                    billets.append(r.summary["billet_volume_fraction_mapped"])
-                curves = np.array(curves)
-                ax.plot(grid * np.mean([r["extruded_fraction"][-1] for r in runs]),
-                        curves.mean(axis=0), style, color=color,
-                        label=f"V = {v:.3g} d/t, {model}")
+        for color, v, model, style, runs in _series(out, paste, seeds):
+            curves = []
+            for r in runs:
+                solid, fluid = r["extruded_solid"], r["extruded_fluid"]
+                share = solid / solid[-1]
+                s = np.interp(grid, share, solid)
+                f = np.interp(grid, share, fluid)
+                curves.append(s / (s + f))
+                billets.append(r.summary["billet_volume_fraction_mapped"])
+            ax.plot(grid * np.mean([r["extruded_fraction"][-1] for r in runs]),
+                    np.mean(curves, axis=0), style, color=color,
+                    label=f"V = {v:.3g} d/t, {model}")
         if billets:
             ax.axhline(np.mean(billets), color="0.4", lw=0.8)
             ax.axhspan(np.mean(billets) - 0.01, np.mean(billets) + 0.01, color="0.85", zorder=0,
                        label="billet phi_0 +- 0.01")
-        ax.set_xlabel("extruded fraction of the billet's solid")
-        ax.set_ylabel("extrudate phi (accumulated solid / (solid + liquid))")
-        ax.set_title(f"{paste} paste (mean of {len(seeds)} seeds)")
-        ax.legend(fontsize=7)
-    path = out / "extrudate_vs_extruded.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+        _label(ax, "extruded fraction of the billet's solid",
+               "extrudate phi (accumulated solid / (solid + liquid))",
+               f"{paste} paste (mean of {len(seeds)} seeds)")
+    return _finish(fig, out / "extrudate_vs_extruded.png")
 
 
 def plot_force(out: Path, pastes, seeds) -> Path:
@@ -243,27 +259,17 @@ def plot_force(out: Path, pastes, seeds) -> Path:
 
     fig, axes = plt.subplots(1, len(pastes), figsize=(5.5 * len(pastes), 4.2), squeeze=False)
     for ax, paste in zip(axes[0], pastes):
-        for color, v in zip(_colors(len(VELOCITIES)), VELOCITIES):
-            for model, style in zip(MODELS, ("-", "--")):
-                runs = _runs_of(out, paste, v, model, seeds)
-                if not runs:
-                    continue
-                x = runs[0]["ram_displacement"]
-                n = min(len(r["ram_force"]) for r in runs)
-                f = np.mean([r["ram_force"][:n] for r in runs], axis=0)
-                sel = (x[:n] >= 0.25 * x[n - 1]) & (x[:n] <= 0.5 * x[n - 1])
-                ref = f[sel].mean() if sel.any() and f[sel].mean() > 0 else np.nan
-                ax.plot(x[:n], f / ref, style, color=color, label=f"V = {v:.3g}, {model}")
+        for color, v, model, style, runs in _series(out, paste, seeds):
+            x = runs[0]["ram_displacement"]
+            n = min(len(r["ram_force"]) for r in runs)
+            f = np.mean([r["ram_force"][:n] for r in runs], axis=0)
+            sel = (x[:n] >= 0.25 * x[n - 1]) & (x[:n] <= 0.5 * x[n - 1])
+            ref = f[sel].mean() if sel.any() and f[sel].mean() > 0 else np.nan
+            ax.plot(x[:n], f / ref, style, color=color, label=f"V = {v:.3g}, {model}")
         ax.axhline(1.0, color="0.5", lw=0.6)
-        ax.set_xlabel("ram displacement x [d]")
-        ax.set_ylabel("F(x) / F(x_0) (x_0: second quarter of the stroke)")
-        ax.set_title(f"{paste} paste: ram force")
-        ax.legend(fontsize=7)
-    path = out / "ram_force.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+        _label(ax, "ram displacement x [d]", "F(x) / F(x_0) (x_0: second quarter of the stroke)",
+               f"{paste} paste: ram force")
+    return _finish(fig, out / "ram_force.png")
 
 
 def plot_maps(out: Path, pastes, seed) -> Path:
@@ -342,16 +348,13 @@ def plot_trends(out: Path, result: dict) -> Path:
         ax.axhspan(-0.01, 0.01, color="0.88", zorder=0)
         ax.axhline(-0.02, color="0.6", lw=0.6, ls="--")
         ax.set_ylabel("first third of extrudate: phi_out - phi_billet")
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     a1.set_xlabel("ram velocity V [d/time]")
     a1.set_title("composition against ram speed (3-SE bars; grey: within 0.01)")
     a2.set_xlabel("migration number Pi = k P / (mu V L)")
     a2.set_title("composition against Pi")
-    path = out / "extrudate_vs_velocity.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return _finish(fig, out / "extrudate_vs_velocity.png")
 
 
 def _pm(pair, digits=3) -> str:
