@@ -96,7 +96,7 @@ def run_name(paste, velocity, model, seed, k_scale=None) -> str:
 
 
 def plan(pastes, seeds) -> list[dict]:
-    """Every run of the study, the slowest first (they dominate the wall time)."""
+    """Every run of the study, in the order they are run."""
     runs = []
     for paste in pastes:
         for seed in seeds:
@@ -107,7 +107,12 @@ def plan(pastes, seeds) -> list[dict]:
                 if k != PASTES[paste]["coupling"]["permeability_scale"]:
                     runs.append(dict(paste=paste, velocity=VELOCITIES[0], model="coupled",
                                      seed=seed, k_scale=k))
-    return sorted(runs, key=lambda r: r["velocity"])
+    # the extreme velocities first (slowest first: they dominate the wall
+    # time), then the permeability scan, then the middle velocity
+    def order(r):
+        middle = r["velocity"] not in (VELOCITIES[0], VELOCITIES[-1])
+        return (middle, "k_scale" in r, r["velocity"])
+    return sorted(runs, key=order)
 
 
 def _run(spec: dict, out: Path) -> tuple[str, float]:

@@ -333,7 +333,7 @@ class PoreCoupler:
         #: mapped solid and available volume per cell at the first coupling step [d^3]
         self.initial = None
         self.totals = {"fluid_out": 0.0, "fluid_injected": 0.0, "cavitated": 0.0,
-                       "solid_out": 0.0, "gas_out": 0.0}
+                       "solid_out": 0.0, "gas_out": 0.0, "seepage_fallback_inflow": 0.0}
         #: per open boundary, solid and fluid volume that left through it [d^3]
         self.extruded = {name: {"solid": 0.0, "fluid": 0.0, "gas": 0.0}
                          for name in self.open_boundaries}
@@ -584,6 +584,11 @@ class PoreCoupler:
             applied, made, darcy_out, flows, solve_time, force = self._pore_step(
                 a, w1, vs1, phi_k, active, source, T, names, g1)
             cav = float(made.sum()) if made is not None else 0.0
+        # liquid drawn in through the one seepage face a solve kept open to
+        # anchor the pressure of a paste whose exit is all in suction
+        fallback = (-sum(min(0.0, q) for q in flows.values())
+                    if not self.passive and self.solver.seepage_forced else 0.0)
+        self.totals["seepage_fallback_inflow"] += fallback
         self._last_gas = self._carry_gas(w1, a, vs1, g1, made)
         for name in self.open_boundaries:       # fluid leaving with the paste too
             flows[name] = flows.get(name, 0.0) + adv_by_open[name] * T
@@ -610,7 +615,7 @@ class PoreCoupler:
                "solid_out": solid_out, "solid_in": solid_in,
                "fluid_out": out_total, "fluid_out_darcy": darcy_out,
                "fluid_out_advected": adv_out * T, "fluid_injected": float(injected.sum()),
-               "cavitated_volume": cav, "gas_out": gas_out,
+               "cavitated_volume": cav, "gas_out": gas_out, "seepage_fallback_inflow": fallback,
                "gas_volume": float(self._last_gas.sum()),
                "balance_error": error, "balance_error_relative": error / max(pore1, 1e-300),
                "cumulative_balance_error": self.cumulative_error,
@@ -780,14 +785,6 @@ class PoreCoupler:
             made = np.where(pinned, (src - source + slope * p) * vol * T, 0.0)
             gone = pinned & (gas + made < -tiny)
             low = active & (p < p_cav - 1e-12 * max(1.0, abs(p_cav))) & ~pinned
-            if not low.any() and self.solver.seepage_forced:
-                # the paste draws fluid through closed seepage faces only: it
-                # is undrained and in suction, so it cavitates where the
-                # suction is largest (not fed through the one face the solve
-                # kept open to anchor the pressure)
-                low = np.zeros_like(low)
-                low[np.flatnonzero(self.solver.active & ~pinned)[
-                    np.argmin(p[self.solver.active & ~pinned])]] = True
             if (not low.any() and not gone.any()) or rounds == 12:
                 break           # (the last round keeps the cells p was solved with)
             pinned = (pinned | low) & ~gone
@@ -996,6 +993,7 @@ class PoreCoupler:
                 "fluid_injected_total": self.totals["fluid_injected"],
                 "cavitated_volume_total": self.totals["cavitated"],
                 "gas_out_total": self.totals["gas_out"],
+                "seepage_fallback_inflow_total": self.totals["seepage_fallback_inflow"],
                 "gas_volume_final": float(self._last_gas.sum()) if self._last_gas is not None
                 else 0.0,
                 "solid_out_total": self.totals["solid_out"],
