@@ -478,6 +478,7 @@ class ExtrusionRun:
                                                                        largest))
         #: particles are removed once their kernel has left the die exit
         self.x_remove = g.x_exit + max(0.5, half)
+        self.reach = max(0.5, half)
         self.cell_volume = self.locator.cell_volumes
         self.plan = time_step_plan(case)
         self.duration = run_duration(case)
@@ -563,7 +564,10 @@ class ExtrusionRun:
         (xlo, xhi), (ylo, yhi), (zlo, zhi) = g.box(x_fill - 1.0)
         self.xlo = xlo
         eng.commands([
-            "boundary f f p",
+            # y shrink-wrapped with the die's box as its minimum: extrudate that
+            # drifts sideways past the exit (nothing confines it there) is
+            # removed at the next snapshot instead of being lost by LAMMPS
+            "boundary f m p",
             f"region pastex_box block {xlo:.17g} {xhi:.17g} {ylo:.17g} {yhi:.17g} {zlo:.17g} {zhi:.17g} units box",
             "create_box 4 pastex_box",
             "neighbor 0.3 bin",
@@ -740,8 +744,15 @@ class ExtrusionRun:
         return np.array(arr[:n])[mask][:, :4]
 
     def _remove_extrudate(self) -> int:
+        """Remove the paste that has left: past ``x_remove``, or level with the
+        die land or beyond and sideways out of the mesh's reach (extrudate
+        that drifted round the end of the die walls: its kernel touches no
+        cell)."""
         a, _ = self._paste_arrays()
-        gone = a["x"][:, 0] > self.x_remove
+        g = self.geom
+        x, y = a["x"][:, 0], a["x"][:, 1]
+        gone = (x > self.x_remove) | ((x > g.x_entry + 0.5) &
+                                      (np.abs(y) > 0.5 * g.die_width + self.reach))
         if not gone.any():
             return 0
         self.extruded_volume += float((4.0 / 3.0 * np.pi * a["radius"][gone] ** 3).sum())
