@@ -101,11 +101,10 @@ def test_yield_stress_billet_keeps_its_pressure_as_the_ram_slows(tiny_runs):
     assert slow["force_rise"] > fast["force_rise"]
 
 
-def test_liquid_balances_and_gas_stays_small_in_the_tiny_billet(tiny_runs):
+def test_liquid_balances_and_suction_stays_above_cavitation_in_the_tiny_billet(tiny_runs):
     for v in VELOCITIES:
         s = json.loads((tiny_runs[v] / "summary.json").read_text())
         assert abs(s["fluid_remaining"] + s["extruded_fluid"] - s["fluid_initial"]) < \
             1e-8 * s["fluid_initial"]
-        # the seepage exit and the inside-composition outflow keep cavitation
-        # to a fraction of the liquid extruded
-        assert s["cavitated_volume_total"] < 0.5 * s["extruded_fluid"], v
+        rows = list(csv.DictReader(open(tiny_runs[v] / "coupling.csv")))
+        assert min(float(r["pore_pressure_min"]) for r in rows) >= -1.0 - 1e-9, v
