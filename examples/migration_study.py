@@ -348,8 +348,11 @@ def plot_trends(out: Path, result: dict) -> Path:
             a2.errorbar([k[0] for k in ks], [k[1][0] for k in ks], yerr=[k[1][1] for k in ks],
                         marker=markers[paste], ls=":", fillstyle="left", capsize=3,
                         label=f"{paste}, coupled, k scan at V = {VELOCITIES[0]:g}")
+    from matplotlib.ticker import NullFormatter
+
     for ax in (a1, a2):
         ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.axhspan(-0.01, 0.01, color="0.88", zorder=0)
         ax.axhline(-0.02, color="0.6", lw=0.6, ls="--")
         ax.set_ylabel("first third of extrudate: phi_out - phi_billet")
