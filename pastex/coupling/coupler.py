@@ -342,7 +342,6 @@ class PoreCoupler:
         #: gas (vapour) volume each particle carries, by atom ID [d^3]
         self._gas_by_id = np.zeros(0)
         self._last_gas = None          # gas per cell after the last step's change [d^3]
-        self._gas = np.zeros(self.map.n_cells)
         if not self.passive:
             engine.command(f"fix {FIX_ID} {group} external pf/array 1")
             self._zero_forces()
@@ -689,7 +688,7 @@ class PoreCoupler:
         p_old = self._applied.copy()
         if self._storage_scale:
             self.solver.storage = self._storage_scale * (1.0 - phi_k)
-        p_star, cav = self._solve(phi_k, source, T, gas)
+        p_star, made = self._solve(phi_k, source, T, gas)
         t_balance = time.perf_counter()
         balance = self.solver.volume_balance()
         flows = {name: q * self.depth * T
@@ -716,7 +715,7 @@ class PoreCoupler:
         self._grad_over_phi = _ratio(grad, phi_cell[:, None], (phi_cell[:, None] > 0)
                                      & active[:, None])
         force = self._set_forces(a, w1)
-        return applied, cav, darcy_out, flows, solve_time, force
+        return applied, made, darcy_out, flows, solve_time, force
 
     def _advective(self, phi, u_s, active, phi_open=None):
         """Fluid carried with the solid: per cell net outflow, and out per open boundary [d^3/time].
@@ -767,7 +766,6 @@ class PoreCoupler:
         pinned = active & (gas > tiny)
         released = np.zeros(self.map.n_cells, bool)
         k = None
-        p = None
         for rounds in range(1, 13):
             # released cells take the liquid that fills their gas
             fill = np.where(released, gas / (vol * T), 0.0)
@@ -883,25 +881,17 @@ class PoreCoupler:
     def _mobility_operator(self, conductance):
         """Two-point operator A_2 of the skeleton's mobility (times mu) on this step's domain.
 
-        Like the Darcy operator but with every seepage face held at dp = 0,
-        closed or open: the solid feels the outside pressure through a
-        closed face's menisci although no liquid crosses it.
+        Like the Darcy operator but with every face that holds pressure on
+        the solid at dp = 0, seepage faces closed or open: the solid feels
+        the outside pressure through a closed face's menisci although no
+        liquid crosses it.
         """
-        from pastex.solvers.darcy import _FIXED
-
         s = self.solver
-        faces = s._ext_active[s._seepage[s._ext_active]]
-        kinds = s._kind[faces].copy()
-        s._kind[faces] = _FIXED
-        s._face_sets()
-        try:
-            zero = np.zeros(self.map.n_cells)
-            with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-                matrix = s._assemble(np.where(s.active, conductance, 1.0), zero, zero, zero)[0]
-        finally:
-            s._kind[faces] = kinds
-            s._face_sets()
-        return matrix
+        ext = s._ext_active
+        zero = np.zeros(self.map.n_cells)
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            return s._assemble(np.where(s.active, conductance, 1.0), zero, zero, zero,
+                               fixed=ext[s.holds_pressure(ext)])[0]
 
     def _response(self, T):
         """Predictor weight and velocity response time of the particles over T.

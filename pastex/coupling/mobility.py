@@ -57,7 +57,7 @@ class GradientMobility:
         ext = s._ext_active
         # fixed-pressure and seepage faces hold dp = 0 (a closed seepage face
         # still transmits the outside pressure to the solid)
-        ext = ext[(s._kind[ext] != _FIXED) & ~s._seepage[ext]]
+        ext = ext[~s.holds_pressure(ext)]
         rows = [fi, fi, ext]
         cols = [s._c1[fi], s._c2[fi], s._c1[ext]]
         vals = [np.full(len(fi), 0.5), np.full(len(fi), 0.5), np.ones(len(ext))]

@@ -551,11 +551,10 @@ class DarcySolver:
         If every face of a piece without another anchor would close, the
         one nearest to opening stays open and :attr:`seepage_forced` is set:
         the pressure of an undrained piece with no storage is otherwise
-        undefined, and that face feeds it the fluid it draws (a caller with
-        a cavitation pressure pins a cell there instead, see
-        :meth:`pastex.coupling.coupler.PoreCoupler._solve`).
+        undefined, and that face feeds it the fluid it draws (the coupler
+        counts it as ``seepage_fallback_inflow``).
         """
-        faces = self._ext_active[self._seepage[self._ext_active]]
+        faces = self._seepage_faces()
         if not len(faces):
             return False
         excess = pressure[self._c1[faces]] - self._p_b[faces]
@@ -565,30 +564,61 @@ class DarcySolver:
         self._face_sets()
         self.seepage_forced = False
         if not transient and not self._anchors_every_piece(source_slope):
-            self._kind[faces[int(np.argmax(excess))]] = _FIXED
-            self._face_sets()
+            want[int(np.argmax(excess))] = _FIXED
             self.seepage_forced = True
-        changed = not np.array_equal(old, self._kind[faces])
+        self._kind[faces] = old
+        return self._set_seepage_kinds(faces, want)
+
+    def _loose_pieces(self, source_slope=None):
+        """Labels of the active region's pieces and those with no fixed pressure.
+
+        A piece is anchored by a fixed-pressure face, a drained ram face or a
+        cell with a negative source slope (a pinned cell).
+        """
+        count, label = self._components()
+        anchored = np.zeros(count, bool)
+        anchored[label[self._c1[self._fixed_faces]]] = True
+        if self._ram_kind == _FIXED and len(self._ram_faces):
+            anchored[label[self._ram_cell]] = True
+        if source_slope is not None:
+            anchored[label[self.active & (source_slope < 0)]] = True
+        piece = np.unique(label[self.active])
+        return label, piece[~anchored[piece]]
+
+    def _anchors_every_piece(self, source_slope=None) -> bool:
+        return len(self._loose_pieces(source_slope)[1]) == 0
+
+    def _seepage_faces(self):
+        """Active seepage faces (face indices), open or closed."""
+        return self._ext_active[self._seepage[self._ext_active]]
+
+    def _set_seepage_kinds(self, faces, kinds) -> bool:
+        """Open (_FIXED) or close (_NOFLUX) seepage faces; whether any changed.
+
+        A change alters the matrix: the anchoring check, the preconditioner
+        and the domain version (the coupler's cached operators) are renewed.
+        """
+        changed = not np.array_equal(self._kind[faces], kinds)
+        self._kind[faces] = kinds
+        self._face_sets()
         if changed:
             self._anchored_ok = False
             self._precond = None
             self.domain_version += 1
         return changed
 
-    def _anchors_every_piece(self, source_slope=None) -> bool:
-        count, label = self._components()
-        anchored = np.zeros(count, bool)
-        if source_slope is not None:
-            anchored[label[self.active & (source_slope < 0)]] = True
-        anchored[label[self._c1[self._fixed_faces]]] = True
-        if self._ram_kind == _FIXED and len(self._ram_faces):
-            anchored[label[self._ram_cell]] = True
-        return bool(anchored[np.unique(label[self.active])].all())
+    def holds_pressure(self, faces):
+        """Whether exterior ``faces`` put their fixed pressure on the solid.
+
+        Fixed-pressure faces, and seepage faces open or closed (a closed
+        one's menisci hold the suction inside against the pressure outside).
+        """
+        return (self._kind[faces] == _FIXED) | self._seepage[faces]
 
     @property
     def seepage_open(self):
         """Seepage faces (face indices) open to outflow at the last solve."""
-        faces = self._ext_active[self._seepage[self._ext_active]]
+        faces = self._seepage_faces()
         return faces[self._kind[faces] == _FIXED]
 
     def set_ram_distance(self, distance):
@@ -703,14 +733,7 @@ class DarcySolver:
         plain = not np.any(source_slope < 0)
         if plain and self._anchored_ok:
             return                  # same active region, checked already
-        count, label = self._components()
-        anchored = np.zeros(count, bool)
-        anchored[label[self._c1[self._fixed_faces]]] = True
-        if self._ram_kind == _FIXED and len(self._ram_faces):
-            anchored[label[self._ram_cell]] = True
-        anchored[label[self.active & (source_slope < 0)]] = True
-        piece = np.unique(label[self.active])
-        loose = piece[~anchored[piece]]
+        label, loose = self._loose_pieces(source_slope)
         if len(loose):
             cells = np.flatnonzero((label == loose[0]) & self.active)
             x, y = self.cell_centers[cells].mean(axis=0)
@@ -789,12 +812,8 @@ class DarcySolver:
         if not transient and self._seepage.any() and not self._anchors_every_piece(sp_):
             # the faces closed at the last solve leave nothing to anchor this
             # one (its pinned cells are gone): start from all faces open
-            faces = self._ext_active[self._seepage[self._ext_active]]
-            self._kind[faces] = _FIXED
-            self._face_sets()
-            self._anchored_ok = False
-            self._precond = None
-            self.domain_version += 1
+            faces = self._seepage_faces()
+            self._set_seepage_kinds(faces, np.full(len(faces), _FIXED, np.int8))
         for rounds in range(1, _SEEPAGE_ROUNDS + 1):
             fix, flx = self._fixed_faces, self._flux_faces
             # every connected piece needs a fixed pressure (the whole domain
@@ -844,13 +863,16 @@ class DarcySolver:
                             "check k_range, viscosity and dt")
         return matrix, rhs, parts, p
 
-    def _assemble(self, k, source, source_slope, storage_dt):
+    def _assemble(self, k, source, source_slope, storage_dt, fixed=None):
         """Matrix and right-hand side of one solve (vectorised).
 
         Two-point transmissibilities: interior faces with both cells active
         get the series resistance of the two half cells (harmonic face
         average of k); fixed-pressure faces the half cell's. Rows of
         inactive cells are the identity with a zero right-hand side.
+        ``fixed``: the exterior faces to treat as fixed-pressure faces
+        instead of the current ones (e.g. every face that holds pressure on
+        the solid, :meth:`holds_pressure`).
 
         Returns
         -------
@@ -864,7 +886,8 @@ class DarcySolver:
         fi = self._both_faces
         t_int = areas[fi] / (mu * (self._d1[fi] / k[c1[fi]]
                                    + self._d2[fi] / k[c2[fi]]))
-        fix, flx = self._fixed_faces, self._flux_faces
+        fix = self._fixed_faces if fixed is None else fixed
+        flx = self._flux_faces
         t_fix = areas[fix] * k[c1[fix]] / (mu * self._d1[fix])
         rf, rc = self._ram_faces, self._ram_cell
         if self._ram_kind == _FIXED:
@@ -1055,7 +1078,7 @@ class DarcySolver:
         # a seepage face holds the outside pressure whether open or closed:
         # closed, its menisci carry the suction inside and pull on the solid
         pf[ext] = np.where(
-            (kind == _FIXED) | self._seepage[ext], self._p_b[ext],
+            self.holds_pressure(ext), self._p_b[ext],
             pc + np.where(kind == _FLUX, self._g_b[ext] * mu * self._d1[ext]
                           / k[c1[ext]], 0.0))
         rf, rc = self._ram_faces, self._ram_cell
