@@ -358,6 +358,7 @@ def plot_trends(out: Path, result: dict) -> Path:
         ax.set_ylabel("first third of extrudate: phi_out - phi_billet")
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
+    a1.set_xticks(VELOCITIES, [f"{v:.3g}" for v in VELOCITIES])
     a1.set_xlabel("ram velocity V [d/time]")
     a1.set_title("composition against ram speed (3-SE bars; grey: within 0.01)")
     a2.set_xlabel("migration number Pi = k P / (mu V L)")
