@@ -51,7 +51,10 @@ PRESSURE_MEASURES = {
 DEFAULT_PRESSURE = "die_entry"
 
 #: keys of the ``[sweep]`` table
-SWEEP_KEYS = ("die_lengths", "ram_velocities", "workers", "replicates", "pressure")
+SWEEP_KEYS = ("die_lengths", "ram_velocities", "workers", "replicates", "pressure", "coupling")
+
+#: ``[sweep] coupling`` value -> point-name suffix and CSV file of its rows
+COUPLING_LABEL = {True: "coupled", False: "uncoupled"}
 
 _FORCE_REFUSED = ("drive.kind = 'force': a sweep needs the ram drive (drive.kind = \"ram\"), "
                   "so every die shares the same velocity levels; a force-driven sweep gives "
@@ -79,6 +82,9 @@ class SweepPoint:
         Directory name under ``DIR/points``.
     case_data : dict
         The full case as a TOML-like dict, every default filled in.
+    coupled : bool or None
+        The point's ``coupling.enabled`` when the sweep has a ``coupling``
+        axis; None when it runs the case as written.
     """
 
     index: int
@@ -88,6 +94,7 @@ class SweepPoint:
     seed: int
     name: str
     case_data: dict
+    coupled: bool | None = None
 
 
 @dataclass(frozen=True)
@@ -113,6 +120,9 @@ class Sweep:
     source : str
         Where the sweep came from (for the CSV comments).
     warnings : tuple of str
+    couplings : tuple of bool
+        The ``coupling`` axis (``coupling.enabled`` of the points, each once);
+        empty when the sweep runs the case as written.
     """
 
     case_data: dict
@@ -124,6 +134,13 @@ class Sweep:
     points: tuple
     source: str = "sweep"
     warnings: tuple = ()
+    couplings: tuple = ()
+
+    def csv_names(self) -> dict:
+        """CSV file name of each coupling state (``{None: "bb_data.csv"}`` without the axis)."""
+        if not self.couplings:
+            return {None: "bb_data.csv"}
+        return {c: f"bb_data_{COUPLING_LABEL[c]}.csv" for c in self.couplings}
 
 
 # ---------------------------------------------------------------------------
@@ -155,10 +172,27 @@ def _positive_int(key: str, value) -> int:
     return value
 
 
-def point_name(die_length: float, ram_velocity: float, replicate: int | None = None) -> str:
-    """Directory name of a point: ``L{L}_V{V}`` or ``L{L}_V{V}_r{k}``."""
+def _coupling_list(value) -> tuple:
+    if not isinstance(value, list) or not value:
+        raise InputError(f"sweep.coupling = {value!r} must be a non-empty list of booleans, "
+                         "e.g. [false, true] for the uncoupled baseline and the coupled model "
+                         "on the same dies")
+    for i, v in enumerate(value):
+        if not isinstance(v, bool):
+            raise InputError(f"sweep.coupling[{i}] = {v!r} must be true or false "
+                             "(coupling.enabled of the points)")
+    if len(set(value)) != len(value):
+        raise InputError(f"sweep.coupling lists a value twice ({value}): each state once")
+    return tuple(value)
+
+
+def point_name(die_length: float, ram_velocity: float, replicate: int | None = None,
+               coupled: bool | None = None) -> str:
+    """Directory name of a point: ``L{L}_V{V}[_r{k}][_coupled|_uncoupled]``."""
     name = f"L{die_length:g}_V{ram_velocity:g}"
-    return name if replicate is None else f"{name}_r{replicate}"
+    if replicate is not None:
+        name = f"{name}_r{replicate}"
+    return name if coupled is None else f"{name}_{COUPLING_LABEL[coupled]}"
 
 
 def load_sweep(path=None, data: dict | None = None, workers: int | None = None) -> Sweep:
@@ -196,10 +230,10 @@ def load_sweep(path=None, data: dict | None = None, workers: int | None = None) 
         data = read_toml(path)
         base = Path(path).resolve().parent
         source = str(path)
-    unknown = [k for k in data if k not in ("case", "sweep")]
+    unknown = [k for k in data if k not in ("case", "sweep", "override")]
     if unknown:
         raise InputError(f"unknown key {unknown[0]!r} in the sweep file; it accepts: case "
-                         "(a case file path or an inline [case] table), [sweep]")
+                         "(a case file path or an inline [case] table), [sweep], [override]")
     if "case" not in data:
         raise InputError("missing key 'case': give case = \"path/to/case.toml\" (relative to "
                          "the sweep file) or an inline [case] table")
@@ -216,6 +250,8 @@ def load_sweep(path=None, data: dict | None = None, workers: int | None = None) 
     else:
         raise InputError(f"case must be a file path or a [case] table, got "
                          f"{type(case_src).__name__} {case_src!r}")
+    if "override" in data:
+        case_raw = _overridden(case_raw, data["override"])
     if case_raw.get("scene") != "extrusion":
         raise InputError(f"case: scene = {case_raw.get('scene')!r}: a sweep runs the "
                          "extrusion scene (scene = \"extrusion\")")
@@ -239,6 +275,7 @@ def load_sweep(path=None, data: dict | None = None, workers: int | None = None) 
     die_lengths = _positive_list("sweep.die_lengths", sweep["die_lengths"])
     velocities = _positive_list("sweep.ram_velocities", sweep["ram_velocities"])
     replicates = _positive_int("sweep.replicates", sweep.get("replicates", 1))
+    couplings = _coupling_list(sweep["coupling"]) if "coupling" in sweep else ()
     if workers is not None:
         workers = _positive_int("--workers", workers)
     else:
@@ -261,30 +298,56 @@ def load_sweep(path=None, data: dict | None = None, workers: int | None = None) 
                         "each point over drive.ram_stroke)")
 
     points = []
-    for i, length in enumerate(die_lengths):
-        for j, velocity in enumerate(velocities):
-            for k in range(replicates):
-                d = copy.deepcopy(case_data)
-                d["die"]["die_length"] = length
-                d["drive"]["ram_velocity"] = velocity
-                d["seed"] = case.seed + k
-                try:
-                    _, pcase = load_case(data=d)
-                except InputError as exc:
-                    raise InputError(f"sweep.die_lengths[{i}] = {length:g}, "
-                                     f"sweep.ram_velocities[{j}] = {velocity:g}: {exc}") from None
-                if (pcase.run.duration is not None
-                        and velocity * pcase.run.duration >= _max_stroke(pcase)):
-                    raise InputError(
-                        f"sweep.ram_velocities[{j}] = {velocity:g} with case run.duration = "
-                        f"{pcase.run.duration:g} moves the ram "
-                        f"{velocity * pcase.run.duration:g} d, into the entry region (at most "
-                        f"{_max_stroke(pcase):g} d): lower the velocity or the duration")
-                name = point_name(length, velocity, k if replicates > 1 else None)
-                points.append(SweepPoint(len(points), length, velocity, k, case.seed + k,
-                                         name, to_dict(pcase)))
+    grid = [(c, i, length, j, velocity, k)
+            for c in (couplings or (None,))
+            for i, length in enumerate(die_lengths)
+            for j, velocity in enumerate(velocities)
+            for k in range(replicates)]
+    for coupled, i, length, j, velocity, k in grid:
+        d = copy.deepcopy(case_data)
+        d["die"]["die_length"] = length
+        d["drive"]["ram_velocity"] = velocity
+        d["seed"] = case.seed + k
+        if coupled is not None:
+            # the uncoupled points track the fluid passively (no pressure, no
+            # drag) so that both CSVs carry the extrudate composition
+            d["coupling"]["enabled"] = coupled
+            d["coupling"]["track_fluid"] = not coupled
+        try:
+            _, pcase = load_case(data=d)
+        except InputError as exc:
+            where = "" if coupled is None else f"sweep.coupling = {coupled}, "
+            raise InputError(f"{where}sweep.die_lengths[{i}] = {length:g}, "
+                             f"sweep.ram_velocities[{j}] = {velocity:g}: {exc}") from None
+        if (pcase.run.duration is not None
+                and velocity * pcase.run.duration >= _max_stroke(pcase)):
+            raise InputError(
+                f"sweep.ram_velocities[{j}] = {velocity:g} with case run.duration = "
+                f"{pcase.run.duration:g} moves the ram "
+                f"{velocity * pcase.run.duration:g} d, into the entry region (at most "
+                f"{_max_stroke(pcase):g} d): lower the velocity or the duration")
+        name = point_name(length, velocity, k if replicates > 1 else None, coupled)
+        points.append(SweepPoint(len(points), length, velocity, k, case.seed + k,
+                                 name, to_dict(pcase), coupled))
     return Sweep(case_data, die_lengths, velocities, replicates, workers, pressure,
-                 tuple(points), source, tuple(warnings))
+                 tuple(points), source, tuple(warnings), couplings)
+
+
+def _overridden(case_raw: dict, override) -> dict:
+    """The case with the sweep file's ``[override]`` keys put in (sections merged key by key)."""
+    if not isinstance(override, dict):
+        raise InputError(f"override must be a table ([override.SECTION] KEY = VALUE), got "
+                         f"{type(override).__name__} {override!r}")
+    out = copy.deepcopy(case_raw)
+    for key, value in override.items():
+        if isinstance(value, dict):
+            section = out.setdefault(key, {})
+            if not isinstance(section, dict):
+                raise InputError(f"override.{key} is a table but the case's {key!r} is a value")
+            section.update(copy.deepcopy(value))
+        else:
+            out[key] = value
+    return out
 
 
 def _max_stroke(case) -> float:
@@ -391,6 +454,10 @@ def csv_row(point: SweepPoint, summary: dict, measure: str, point_dir: str) -> d
         "die_velocity_measured [-]": float(get("die_velocity")),
         "barrel_velocity [-]": float(get("barrel_velocity")),
         "stokes_number [-]": float(get("stokes_number")),
+        "coupled": bool(summary.get("coupling", False)),
+        "migration_number [-]": float(get("migration_number")),
+        "billet_volume_fraction [-]": float(get("billet_volume_fraction")),
+        "extrudate_volume_fraction_outlet [-]": float(get("extrudate_volume_fraction_outlet")),
         "steady": bool(summary.get("steady", False)),
         "wall_time_s": float(get("wall_time_s")),
         "point_dir": point_dir,
@@ -440,7 +507,7 @@ class SweepResult:
     Attributes
     ----------
     csv_path : Path
-        ``DIR/bb_data.csv``.
+        ``DIR/bb_data.csv`` (with a ``coupling`` axis: the first of ``csv_paths``).
     rows : list of dict
         The CSV rows (finished points with a usable pressure).
     ran, reused : list of str
@@ -451,6 +518,10 @@ class SweepResult:
         Point name -> why a finished point has no CSV row (no positive pressure).
     unsteady : list of str
         Finished points whose flow was not steady over the averaging window.
+    csv_paths : list of Path
+        Every CSV written: ``bb_data.csv``, or with a ``coupling`` axis one per
+        state (``bb_data_uncoupled.csv``, ``bb_data_coupled.csv``), each fitted
+        on its own.
     """
 
     csv_path: Path
@@ -460,6 +531,7 @@ class SweepResult:
     failed: dict
     skipped: dict
     unsteady: list
+    csv_paths: list = None
 
 
 def _same_case(stored: dict, wanted: dict) -> bool:
@@ -532,11 +604,12 @@ def run_sweep(sweep: Sweep, out_dir, quiet: bool = False, log=None) -> SweepResu
     spec = {"source": sweep.source, "case": sweep.case_data,
             "die_lengths": list(sweep.die_lengths), "ram_velocities": list(sweep.ram_velocities),
             "replicates": sweep.replicates, "pressure": sweep.pressure,
+            "coupling": list(sweep.couplings),
             "points": [p.name for p in sweep.points]}
     (out / "sweep.json").write_text(json.dumps(spec, indent=2) + "\n")
 
     failed: dict[str, str] = {}
-    csv_path = out / "bb_data.csv"
+    csv_paths = {c: out / name for c, name in sweep.csv_names().items()}
 
     def rows_and_notes():
         rows, skipped, unsteady = [], {}, []
@@ -551,21 +624,26 @@ def run_sweep(sweep: Sweep, out_dir, quiet: bool = False, log=None) -> SweepResu
                 continue
             if not row["steady"]:
                 unsteady.append(p.name)
-            rows.append(row)
+            rows.append((p, row))
         return rows, skipped, unsteady
 
     def write():
         rows, skipped, unsteady = rows_and_notes()
-        comments = [f"pastex sweep {sweep.source}: {len(rows)} of {len(sweep.points)} points; "
-                    "lengths [d], velocities [d/time], pressures [case stress unit]",
-                    f"pressure = {sweep.pressure}: {PRESSURE_MEASURES[sweep.pressure]}",
-                    "fit: pastex bb fit bb_data.csv --model 4 (ram_velocity is converted to the "
-                    "die-land velocity by W0/W)"]
-        comments += [f"failed {n}: {m}" for n, m in failed.items()]
-        comments += [f"skipped {n}: {m}" for n, m in skipped.items()]
-        comments += [f"not steady {n}" for n in unsteady]
-        write_bb_csv(csv_path, rows, comments)
-        return rows, skipped, unsteady
+        for c, path in csv_paths.items():
+            mine = [r for p, r in rows if p.coupled == c]
+            n_mine = sum(p.coupled == c for p in sweep.points)
+            which = "" if c is None else f" ({COUPLING_LABEL[c]}: coupling.enabled = {c})"
+            comments = [f"pastex sweep {sweep.source}{which}: {len(mine)} of {n_mine} points; "
+                        "lengths [d], velocities [d/time], pressures [case stress unit]",
+                        f"pressure = {sweep.pressure}: {PRESSURE_MEASURES[sweep.pressure]}",
+                        f"fit: pastex bb fit {path.name} --model 4 (ram_velocity is converted "
+                        "to the die-land velocity by W0/W)"]
+            names = {p.name for p in sweep.points if p.coupled == c}
+            comments += [f"failed {n}: {m}" for n, m in failed.items() if n in names]
+            comments += [f"skipped {n}: {m}" for n, m in skipped.items() if n in names]
+            comments += [f"not steady {n}" for n in unsteady if n in names]
+            write_bb_csv(path, mine, comments)
+        return [r for _, r in rows], skipped, unsteady
 
     for w in sweep.warnings:
         say(f"warning: {w}")
@@ -583,7 +661,9 @@ def run_sweep(sweep: Sweep, out_dir, quiet: bool = False, log=None) -> SweepResu
                                     initializer=_init_worker,
                                     initargs=(os.getpid(),)) as pool:
             futures = {}
-            for p in todo:
+            # longest first (a slow ram costs more steps, a long land more
+            # particles), so that no long point starts last and runs alone
+            for p in sorted(todo, key=lambda q: (q.ram_velocity, -q.die_length, q.index)):
                 fut = pool.submit(run_point, p.case_data, str(points_dir / p.name))
                 futures[fut] = p
             try:
@@ -625,4 +705,5 @@ def run_sweep(sweep: Sweep, out_dir, quiet: bool = False, log=None) -> SweepResu
         say(f"warning: {n} has no CSV row: {m}")
     if unsteady:
         say(f"warning: not steady over the averaging window: {', '.join(unsteady)}")
-    return SweepResult(csv_path, rows, ran, reused, failed, skipped, unsteady)
+    paths = list(csv_paths.values())
+    return SweepResult(paths[0], rows, ran, reused, failed, skipped, unsteady, paths)

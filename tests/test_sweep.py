@@ -181,6 +181,12 @@ def test_grid_overrides_replicates_and_case_path(tmp_path):
      "sweep.pressure"),
     ({"die_lengths": [4.0], "ram_velocities": [0.1], "velocities": [1]}, None,
      "unknown key sweep.velocities"),
+    ({"die_lengths": [4.0], "ram_velocities": [0.1], "coupling": True}, None,
+     "sweep.coupling = True must be a non-empty list"),
+    ({"die_lengths": [4.0], "ram_velocities": [0.1], "coupling": [True, 1]}, None,
+     "sweep.coupling[1] = 1 must be true or false"),
+    ({"die_lengths": [4.0], "ram_velocities": [0.1], "coupling": [True, True]}, None,
+     "sweep.coupling lists a value twice"),
     (None, dict(CASE, drive={"kind": "force", "force": 1.0}), "drive.kind = 'force'"),
     (None, dict(CASE, paste={"fill_fraction": 0.7}), "case: paste.fill_fraction"),
     (None, dict(CASE, scene="rheometer"), "case: scene = 'rheometer'"),
@@ -219,3 +225,51 @@ def test_missing_case_and_bad_files(tmp_path, capsys):
                  "--out", str(tmp_path / "o")]) == 2
     assert "sweep.ram_velocities[1]" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_coupling_axis_and_overrides_build_both_models_on_the_same_dies(tmp_path):
+    (tmp_path / "ram.toml").write_text("\n".join(case_lines(CASE)) + "\n")
+    sweep_file = write_sweep(tmp_path / "sweep.toml", case_file="ram.toml",
+                             sweep={"die_lengths": [4, 8], "ram_velocities": [0.05, 0.1],
+                                    "coupling": [False, True]})
+    with sweep_file.open("a") as f:
+        f.write("[override.coupling]\npermeability_scale = 10.0\noutlet = \"seepage\"\n")
+    sweep = load_sweep(sweep_file)
+    assert sweep.couplings == (False, True) and len(sweep.points) == 8
+    assert sweep.csv_names() == {False: "bb_data_uncoupled.csv", True: "bb_data_coupled.csv"}
+    by_name = {p.name: p for p in sweep.points}
+    off, on = by_name["L8_V0.05_uncoupled"], by_name["L8_V0.05_coupled"]
+    assert (off.coupled, on.coupled) == (False, True)
+    # the same die, velocity, seed and overridden coupling settings; only the switch differs
+    c_off, c_on = off.case_data["coupling"], on.case_data["coupling"]
+    assert (c_off["enabled"], c_off["track_fluid"]) == (False, True)
+    assert (c_on["enabled"], c_on["track_fluid"]) == (True, False)
+    for c in (c_off, c_on):
+        assert c["permeability_scale"] == 10.0 and c["outlet"] == "seepage"
+    strip = {k: v for k, v in off.case_data.items() if k != "coupling"}
+    assert strip == {k: v for k, v in on.case_data.items() if k != "coupling"}
+    # a bad override is named like a bad case key
+    bad = write_sweep(tmp_path / "bad.toml", case_file="ram.toml")
+    with bad.open("a") as f:
+        f.write("[override.coupling]\npermeability_scale = -1.0\n")
+    with pytest.raises(Exception, match="coupling.permeability_scale"):
+        load_sweep(bad)
+
+
+def test_coupled_and_uncoupled_points_go_to_their_own_csv(tmp_path):
+    sweep_file = write_sweep(tmp_path / "sweep.toml",
+                             sweep={"die_lengths": [4.0], "ram_velocities": [0.1],
+                                    "coupling": [False, True], "workers": 2})
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep_file), "--out", str(out), "--quiet"]) == 0
+    assert not (out / "bb_data.csv").exists()
+    for label, coupled in (("uncoupled", False), ("coupled", True)):
+        rows = data_rows(out / f"bb_data_{label}.csv")
+        assert [r["point"] for r in rows] == [f"L4_V0.1_{label}"]
+        assert rows[0]["coupled"] == str(coupled)
+        summary = json.loads((out / rows[0]["point_dir"] / "summary.json").read_text())
+        assert summary["coupling"] is coupled
+        assert summary.get("fluid_tracked", coupled) is True  # the baseline tracks its fluid
+        pi = float(rows[0]["migration_number [-]"])
+        assert np.isfinite(pi) == coupled
+        assert bb.read_csv(out / f"bb_data_{label}.csv").rows == 1

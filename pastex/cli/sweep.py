@@ -5,10 +5,11 @@
 The sweep file names a ram-driven extrusion case (``case = "case.toml"`` or an
 inline ``[case]`` table) and a ``[sweep]`` table with ``die_lengths`` [d] and
 ``ram_velocities`` [d/time] (optional ``workers``, ``replicates``,
-``pressure``). Points run in parallel, each into ``DIR/points/L{L}_V{V}/``;
+``pressure``, ``coupling``). Points run in parallel, each into ``DIR/points/L{L}_V{V}/``;
 finished points are not rerun when the same command is repeated.
 ``DIR/bb_data.csv`` (one row per finished point) is what ``pastex bb fit``
-reads. Exit code 3 if any point failed. See docs/sweep.md.
+reads (with ``coupling = [false, true]``: ``bb_data_uncoupled.csv`` and
+``bb_data_coupled.csv``, one fit each). Exit code 3 if any point failed. See docs/sweep.md.
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ def run(args) -> int:
     sweep = load_sweep(args.sweep, workers=args.workers)
     result = run_sweep(sweep, args.out, quiet=args.quiet)
     if not args.quiet:
-        print(f"wrote {result.csv_path} ({len(result.rows)} of {len(sweep.points)} points; "
+        files = ", ".join(str(p) for p in result.csv_paths)
+        print(f"wrote {files} ({len(result.rows)} of {len(sweep.points)} points; "
               f"{len(result.ran)} run now, {len(result.reused)} reused)")
     if result.failed:
         for name, why in result.failed.items():
