@@ -115,12 +115,39 @@ def plan(pastes, seeds) -> list[dict]:
     return sorted(runs, key=order)
 
 
+def _comparable(case: dict) -> dict:
+    """A run's full case as compared for reuse (title aside; an uncoupled run
+    without the [coupling] keys only the pressure solve reads)."""
+    from pastex.case import to_dict
+    from pastex.coupling.section import SOLVE_ONLY_KEYS
+    from pastex.scenes import load_case
+
+    full = json.loads(json.dumps(to_dict(load_case(data=case)[1])))
+    full.pop("title", None)
+    if not full["coupling"]["enabled"]:
+        for key in SOLVE_ONLY_KEYS:
+            full["coupling"].pop(key, None)
+    return full
+
+
+def finished(spec: dict, out: Path) -> bool:
+    """Whether the run of ``spec`` is in ``out``; a run there of another case stops the study."""
+    target = out / run_name(**spec)
+    if not (target / "summary.json").is_file():
+        return False
+    stored = json.loads((target / "case.json").read_text())
+    if _comparable(stored) != _comparable(case_data(**spec)):
+        raise SystemExit(f"{target} holds a run of another case (case.json differs from the "
+                         "study's: the pastes were changed); use another --out, or move it away")
+    return True
+
+
 def _run(spec: dict, out: Path) -> tuple[str, float]:
     from pastex.sweep import run_point
 
     name = run_name(**spec)
     target = out / name
-    if not (target / "summary.json").is_file():
+    if not finished(spec, out):
         t0 = time.perf_counter()
         run_point(case_data(**spec), str(target))
         return name, time.perf_counter() - t0
@@ -131,7 +158,7 @@ def run_all(runs, out: Path, workers: int) -> None:
     """Run what is missing on ``workers`` processes, reporting each as it ends."""
     from pastex.sweep import _init_worker
 
-    todo = [r for r in runs if not (out / run_name(**r) / "summary.json").is_file()]
+    todo = [r for r in runs if not finished(r, out)]
     print(f"migration study: {len(runs) - len(todo)} of {len(runs)} runs done, "
           f"{len(todo)} to go on {workers} worker(s)", flush=True)
     if not todo:

@@ -10,6 +10,7 @@ import pytest
 
 from pastex.case import derived_case
 from pastex.cli import main
+from pastex.coupling.section import SOLVE_ONLY_KEYS
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "coupled_small_die.toml"
 CASE = derived_case(EXAMPLE, seed=2, drive={"ram_stroke": 2.5}, run={"field_frames": 2},
@@ -159,6 +160,22 @@ def test_the_uncoupled_baseline_does_not_conserve_its_fluid(tmp_path):
     rows = list(csv.DictReader(open(out / "coupling.csv")))
     # no Darcy flow: the fluid only leaves with the solid
     assert all(float(r["fluid_out_darcy"]) == 0.0 for r in rows)
+    # and the keys only the pressure solve reads change nothing (the migration
+    # study reuses its uncoupled runs across pastes that differ in them)
+    other = {"enabled": False, "track_fluid": True, "scheme": "lagged", "bulk_modulus": 50.0,
+             "cavitation_pressure": -3.0, "permeability": "constant",
+             "permeability_value": 0.01, "permeability_scale": 7.0, "mobility_factor": 0.5,
+             "unfelt_filter": 1}
+    assert set(other) - {"enabled", "track_fluid"} == set(SOLVE_ONLY_KEYS)
+    case.write_text(derived_case(EXAMPLE, seed=2, drive={"ram_stroke": 2.5},
+                                 run={"field_frames": 0}, coupling=other))
+    assert main(["run", str(case), "--out", str(tmp_path / "other"), "--quiet"]) == 0
+    for name in ("timeseries.csv", "coupling.csv"):
+        a = [r for r in csv.DictReader(open(out / name))]
+        b = [r for r in csv.DictReader(open(tmp_path / "other" / name))]
+        drop = {"solver_time_s", "pore_solver_time_s"}
+        assert [{k: v for k, v in r.items() if k not in drop} for r in a] == \
+            [{k: v for k, v in r.items() if k not in drop} for r in b], name
 
 
 def test_cavitation_gas_is_carried_and_the_liquid_conserved(tmp_path):

@@ -10,6 +10,11 @@ from pastex.errors import InputError
 SCHEMES = ("implicit", "lagged")
 PERMEABILITY_MODELS = ("kozeny_carman", "constant")
 OUTLETS = ("seepage", "reservoir")
+#: keys only the pore-pressure solve reads: an uncoupled run (``enabled = false``,
+#: with or without ``track_fluid``) is the same run whatever their values
+SOLVE_ONLY_KEYS = ("scheme", "bulk_modulus", "cavitation_pressure", "permeability",
+                   "permeability_scale", "permeability_value", "mobility_factor",
+                   "unfelt_filter")
 
 
 @dataclass(frozen=True)
