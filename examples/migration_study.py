@@ -4,10 +4,10 @@ One billet (``examples/migration_billet.toml``: W0 = 24 d, barrel 37 d, W = 12 d
 die land 6 d, depth 2 d, a 12 d stroke) and two pastes:
 
 yield
-    frictional spheres (mu_p = 1) at phi_0 = 0.585, the jamming fraction of
-    frictional spheres: the paste must dilate to flow, the liquid it would draw
-    holds it (suction) down to the cavitation pressure, so its strength does
-    not vanish with the ram speed;
+    frictional spheres (mu_p = 1) pre-compacted to phi_0 = 0.61, above the
+    jamming fraction of frictional spheres (~0.585): the paste must dilate to
+    flow, the liquid it would draw holds it (suction) down to the cavitation
+    pressure, so its strength falls much less with the ram speed;
 viscous
     frictionless spheres (mu_p = 0) at phi_0 = 0.55, far below their jamming
     fraction (0.64): lubrication stresses, proportional to the rate.
@@ -60,7 +60,7 @@ BASE = HERE / "migration_billet.toml"
 
 #: the two pastes: case keys and the permeability scales of their scan
 PASTES = {
-    "yield": {"contact": {"friction": 1.0}, "paste": {"fill_fraction": 0.585},
+    "yield": {"contact": {"friction": 1.0}, "paste": {"fill_fraction": 0.61},
               "coupling": {"cavitation_pressure": -1.0, "permeability_scale": 1.0},
               "k_scan": (0.1, 1.0, 10.0)},
     "viscous": {"contact": {"friction": 0.0}, "paste": {"fill_fraction": 0.55},
