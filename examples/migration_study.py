@@ -33,7 +33,8 @@ where it stopped (``--out`` again). Outputs in ``--out``:
 Usage::
 
     python examples/migration_study.py [--out runs/migration_study] [--workers 2]
-        [--seeds 1 2 3] [--pastes yield viscous] [--plot-only]
+        [--seeds 1 2 3] [--pastes yield viscous] [--only extremes k_scan middle]
+        [--plot-only] [--table]
 
 The full study is about two hours on two cores (the slowest ram dominates);
 its last line is one JSON object with the headline numbers.
@@ -95,8 +96,19 @@ def run_name(paste, velocity, model, seed, k_scale=None) -> str:
     return f"{paste}_v{velocity:.4g}_{model}{k}_s{seed}"
 
 
-def plan(pastes, seeds) -> list[dict]:
-    """Every run of the study, in the order they are run."""
+#: parts of the study (``--only``)
+PARTS = ("extremes", "k_scan", "middle")
+
+
+def part_of(run: dict) -> str:
+    """Which part of the study a run belongs to (a key of :data:`PARTS`)."""
+    if "k_scan" in run or run.get("k_scale") is not None:
+        return "k_scan"
+    return "extremes" if run["velocity"] in (VELOCITIES[0], VELOCITIES[-1]) else "middle"
+
+
+def plan(pastes, seeds, parts=PARTS) -> list[dict]:
+    """Every run of the study (of ``parts``), in the order they are run."""
     runs = []
     for paste in pastes:
         for seed in seeds:
@@ -112,7 +124,7 @@ def plan(pastes, seeds) -> list[dict]:
     def order(r):
         middle = r["velocity"] not in (VELOCITIES[0], VELOCITIES[-1])
         return (middle, "k_scale" in r, r["velocity"])
-    return sorted(runs, key=order)
+    return [r for r in sorted(runs, key=order) if part_of(r) in parts]
 
 
 def _comparable(case: dict) -> dict:
@@ -455,6 +467,9 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--pastes", nargs="+", default=list(PASTES), choices=list(PASTES))
+    ap.add_argument("--only", nargs="+", default=list(PARTS), choices=PARTS,
+                    help="run only these parts (the extreme velocities, the permeability "
+                         "scan, the middle velocity); the rest is aggregated if it exists")
     ap.add_argument("--plot-only", action="store_true", help="aggregate and plot what exists")
     ap.add_argument("--table", action="store_true",
                     help="also print the results as Markdown tables")
@@ -462,7 +477,7 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if not args.plot_only:
-        run_all(plan(args.pastes, args.seeds), out, args.workers)
+        run_all(plan(args.pastes, args.seeds, args.only), out, args.workers)
     result = aggregate(out, args.pastes, args.seeds)
     tmp = out / "migration_study.json.tmp"
     tmp.write_text(json.dumps(result, indent=1, default=float) + "\n")
