@@ -564,10 +564,11 @@ class ExtrusionRun:
         (xlo, xhi), (ylo, yhi), (zlo, zhi) = g.box(x_fill - 1.0)
         self.xlo = xlo
         eng.commands([
-            # y shrink-wrapped with the die's box as its minimum: extrudate that
-            # drifts sideways past the exit (nothing confines it there) is
-            # removed at the next snapshot instead of being lost by LAMMPS
-            "boundary f m p",
+            # x and y shrink-wrapped with the die's box as their minimum:
+            # extrudate that drifts sideways past the exit or runs ahead of the
+            # box between two snapshots (nothing confines it there) is removed
+            # at the next snapshot instead of being lost by LAMMPS
+            "boundary m m p",
             f"region pastex_box block {xlo:.17g} {xhi:.17g} {ylo:.17g} {yhi:.17g} {zlo:.17g} {zhi:.17g} units box",
             "create_box 4 pastex_box",
             "neighbor 0.3 bin",
