@@ -1,8 +1,9 @@
 """Liquid phase migration: the full study of examples/migration_study.py (3 seeds).
 
-``PASTEX_VALIDATION_OUT=runs/validation python -m pytest -m validation
-tests/validation/test_migration_study.py`` runs (or reuses) its 48 runs,
-about 70 minutes on two cores; the numbers are in docs/phase-migration.md.
+``PASTEX_VALIDATION_OUT=runs python -m pytest -m validation
+tests/validation/test_migration_study.py`` runs (or reuses, in
+runs/migration_study) its 48 runs, about 90 minutes on two cores; the
+numbers are in docs/phase-migration.md.
 Each check is one statement of issue 11's "What it must show"; the model
 does not meet all of them yet: the fastest-ram and slowest-ram checks of the
 yield-stress billet fail (docs/phase-migration.md, "Against the issue's
