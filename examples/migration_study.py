@@ -119,6 +119,7 @@ def plan(pastes, seeds, parts=PARTS) -> list[dict]:
                 if k != PASTES[paste]["coupling"]["permeability_scale"]:
                     runs.append(dict(paste=paste, velocity=VELOCITIES[0], model="coupled",
                                      seed=seed, k_scale=k))
+
     # the extreme velocities first (slowest first: they dominate the wall
     # time), then the permeability scan, then the middle velocity
     def order(r):
