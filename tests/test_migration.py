@@ -108,3 +108,32 @@ def test_liquid_balances_and_suction_stays_above_cavitation_in_the_tiny_billet(t
             1e-8 * s["fluid_initial"]
         rows = list(csv.DictReader(open(tiny_runs[v] / "coupling.csv")))
         assert min(float(r["pore_pressure_min"]) for r in rows) >= -1.0 - 1e-9, v
+
+
+def test_an_unjammed_billet_is_made_uniform_up_to_the_ram(tmp_path):
+    # the frictionless paste below jamming coasted on after the compaction
+    # plate stopped and left a loose, liquid-rich layer 4-5 d deep at the ram
+    # (phi 0.35-0.46 next to 0.58), which a coupled run keeps for the whole
+    # stroke (its liquid cannot leave); the billet is now uniform up to the ram
+    import meshio
+
+    case = tmp_path / "case.toml"
+    case.write_text(derived_case(BILLET, contact={"friction": 0.0}, paste={"fill_fraction": 0.55},
+                                 drive={"ram_stroke": 0.05}, run={"intervals": 4,
+                                                                  "field_frames": 1},
+                                 coupling={"enabled": False}))
+    out = tmp_path / "out"
+    assert main(["run", str(case), "--out", str(out), "--quiet"]) == 0
+    x_ram = json.loads((out / "summary.json").read_text())["back_wall_x"]
+    m = meshio.read(out / "fields" / "fields_0001.vtu")
+    c = m.points[m.cells[0].data].mean(axis=1)
+    phi = m.cell_data["volume_fraction"][0]
+    core = np.isfinite(phi) & (np.abs(c[:, 1]) < 11.0)
+
+    def mean_between(a, b):
+        sel = core & (c[:, 0] > x_ram + a) & (c[:, 0] < x_ram + b)
+        return float(phi[sel].mean())
+
+    near, inside = mean_between(1.0, 4.0), mean_between(8.0, 16.0)
+    assert inside > 0.5
+    assert near > 0.9 * inside, (near, inside)

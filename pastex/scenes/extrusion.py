@@ -712,7 +712,8 @@ class ExtrusionRun:
         v = distance / (steps * dt)
         eng.command(f"fix pastex_prep_move pastex_ram move linear {v:.17g} 0 0")
         eng.run(steps)
-        eng.commands(["unfix pastex_prep_move", "velocity pastex_ram set 0 0 0"])
+        eng.commands(["unfix pastex_prep_move", "velocity pastex_ram set 0 0 0",
+                      "velocity pastex_paste set 0 0 0"])
         eng.run(5000)
         eng.commands(["unfix pastex_prep_drag", "unfix pastex_prep_nve"])
 
