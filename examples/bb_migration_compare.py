@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from pastex import bb
+from pastex.errors import InputError
 
 MODELS = ("uncoupled", "coupled")
 PARAMS = ("sigma0", "alpha", "m", "tau0", "beta", "n")
@@ -52,7 +53,7 @@ def fit_both(sweep_dir: Path, bootstrap: int = 400) -> dict:
         for model in (4, 6):
             try:
                 fits[model] = bb.fit(data, model=model, bootstrap=bootstrap, seed=0)
-            except Exception as exc:  # a design too small for 6 parameters
+            except InputError as exc:  # a design too small for 6 parameters
                 print(f"{name}: {model}-parameter fit not possible: {exc}")
         out[name] = {"data": data, "fits": fits, "rows": read_rows(path)}
     return out
@@ -100,9 +101,11 @@ def table(doc: dict) -> str:
 
 def point_table(doc: dict) -> str:
     """Markdown: each point's pressure and extrudate composition, both models."""
-    by = {n: {row["point"].rsplit("_", 1)[0]: row for row in doc[n]["points"]} for n in MODELS}
-    keys = sorted(set(by["coupled"]) | set(by["uncoupled"]),
-                  key=lambda k: (float(k.split("_")[0][1:]), float(k.split("_")[1][1:])))
+    def key(row):
+        return float(row["die_length [-]"]), float(row["ram_velocity [-]"])
+
+    by = {n: {key(row): row for row in doc[n]["points"]} for n in MODELS}
+    keys = sorted(set(by["coupled"]) | set(by["uncoupled"]))
     lines = ["| L [d] | V_ram [d/time] | P uncoupled | P coupled | Pi | "
              "phi_out - phi_0 uncoupled | phi_out - phi_0 coupled |",
              "|---|---|---|---|---|---|---|"]
@@ -112,10 +115,10 @@ def point_table(doc: dict) -> str:
         return math.nan if row is None else float(row[col])
 
     for k in keys:
-        length, vel = k.split("_")[0][1:], k.split("_")[1][1:]
+        length, vel = k
         dphi = {n: g(n, k, "extrudate_volume_fraction_outlet [-]")
                 - g(n, k, "billet_volume_fraction [-]") for n in MODELS}
-        lines.append(f"| {length} | {vel} | {g('uncoupled', k, 'pressure [-]'):.3g} | "
+        lines.append(f"| {length:g} | {vel:g} | {g('uncoupled', k, 'pressure [-]'):.3g} | "
                      f"{g('coupled', k, 'pressure [-]'):.3g} | "
                      f"{g('coupled', k, 'migration_number [-]'):.3g} | "
                      f"{dphi['uncoupled']:+.3f} | {dphi['coupled']:+.3f} |")

@@ -53,8 +53,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pastex.case import read_toml
+from pastex.case import merged_tables, read_toml
 from pastex.migration import mean_band, read_run, run_metrics
+from pastex.sweep import set_coupling
 
 HERE = Path(__file__).resolve().parent
 BASE = HERE / "migration_billet.toml"
@@ -76,18 +77,15 @@ MODELS = ("coupled", "uncoupled")
 def case_data(paste: str, velocity: float, model: str, seed: int,
               k_scale: float | None = None, base=BASE) -> dict:
     """The case of one run as a dict (the base billet with the paste's keys)."""
-    data = read_toml(base)
     spec = PASTES[paste]
-    for table in ("contact", "paste", "coupling"):
-        data.setdefault(table, {}).update(spec[table])
+    data = merged_tables(read_toml(base), {t: spec[t] for t in ("contact", "paste", "coupling")})
     data["seed"] = int(seed)
     data["drive"]["ram_velocity"] = float(velocity)
     data["title"] = f"migration study: {paste} paste, V = {velocity:.4g}, {model}, seed {seed}"
     if k_scale is not None:
         data["coupling"]["permeability_scale"] = float(k_scale)
     if model == "uncoupled":
-        data["coupling"]["enabled"] = False
-        data["coupling"]["track_fluid"] = True
+        set_coupling(data, False)
     return data
 
 
@@ -102,7 +100,7 @@ PARTS = ("extremes", "k_scan", "middle")
 
 def part_of(run: dict) -> str:
     """Which part of the study a run belongs to (a key of :data:`PARTS`)."""
-    if "k_scan" in run or run.get("k_scale") is not None:
+    if run.get("k_scale") is not None:
         return "k_scan"
     return "extremes" if run["velocity"] in (VELOCITIES[0], VELOCITIES[-1]) else "middle"
 
@@ -119,13 +117,10 @@ def plan(pastes, seeds, parts=PARTS) -> list[dict]:
                 if k != PASTES[paste]["coupling"]["permeability_scale"]:
                     runs.append(dict(paste=paste, velocity=VELOCITIES[0], model="coupled",
                                      seed=seed, k_scale=k))
-
     # the extreme velocities first (slowest first: they dominate the wall
     # time), then the permeability scan, then the middle velocity
-    def order(r):
-        middle = r["velocity"] not in (VELOCITIES[0], VELOCITIES[-1])
-        return (middle, "k_scale" in r, r["velocity"])
-    return [r for r in sorted(runs, key=order) if part_of(r) in parts]
+    runs.sort(key=lambda r: (PARTS.index(part_of(r)), r["velocity"]))
+    return [r for r in runs if part_of(r) in parts]
 
 
 def _comparable(case: dict) -> dict:

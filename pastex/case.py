@@ -14,6 +14,7 @@ anything is written.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import tomllib
@@ -188,18 +189,35 @@ def to_toml(data: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def merged_tables(data: dict, tables: dict) -> dict:
+    """A copy of the case dict ``data`` with ``tables`` put in.
+
+    A dict value is merged key by key into its section (created if missing);
+    any other value replaces the top-level key.
+
+    Raises
+    ------
+    InputError
+        A dict value for a key that the case holds as a plain value.
+    """
+    out = copy.deepcopy(data)
+    for name, update in tables.items():
+        if isinstance(update, dict):
+            section = out.setdefault(name, {})
+            if not isinstance(section, dict):
+                raise InputError(f"{name} is a table here but a value ({section!r}) in the case")
+            section.update(copy.deepcopy(update))
+        else:
+            out[name] = update
+    return out
+
+
 def derived_case(path, **tables) -> str:
     """TOML text of the case file ``path`` with keys replaced per table.
 
     ``derived_case("examples/x.toml", drive={"kind": "force"}, seed=2)``.
     """
-    data = read_toml(path)
-    for name, update in tables.items():
-        if isinstance(update, dict):
-            data.setdefault(name, {}).update(update)
-        else:
-            data[name] = update
-    return to_toml(data)
+    return to_toml(merged_tables(read_toml(path), tables))
 
 
 def to_dict(obj) -> dict:
@@ -256,4 +274,4 @@ def _doc_row(name: str, f) -> str:
 
 
 __all__ = ["param", "build_case", "build_section", "read_toml", "to_toml", "derived_case",
-           "to_dict", "document", "dataclass"]
+           "merged_tables", "to_dict", "document", "dataclass"]

@@ -309,10 +309,7 @@ def load_sweep(path=None, data: dict | None = None, workers: int | None = None) 
         d["drive"]["ram_velocity"] = velocity
         d["seed"] = case.seed + k
         if coupled is not None:
-            # the uncoupled points track the fluid passively (no pressure, no
-            # drag) so that both CSVs carry the extrudate composition
-            d["coupling"]["enabled"] = coupled
-            d["coupling"]["track_fluid"] = not coupled
+            set_coupling(d, coupled)
         try:
             _, pcase = load_case(data=d)
         except InputError as exc:
@@ -335,19 +332,26 @@ def load_sweep(path=None, data: dict | None = None, workers: int | None = None) 
 
 def _overridden(case_raw: dict, override) -> dict:
     """The case with the sweep file's ``[override]`` keys put in (sections merged key by key)."""
+    from pastex.case import merged_tables
+
     if not isinstance(override, dict):
         raise InputError(f"override must be a table ([override.SECTION] KEY = VALUE), got "
                          f"{type(override).__name__} {override!r}")
-    out = copy.deepcopy(case_raw)
-    for key, value in override.items():
-        if isinstance(value, dict):
-            section = out.setdefault(key, {})
-            if not isinstance(section, dict):
-                raise InputError(f"override.{key} is a table but the case's {key!r} is a value")
-            section.update(copy.deepcopy(value))
-        else:
-            out[key] = value
-    return out
+    try:
+        return merged_tables(case_raw, override)
+    except InputError as exc:
+        raise InputError(f"override.{exc}") from None
+
+
+def set_coupling(case_data: dict, coupled: bool) -> None:
+    """Switch a case dict to the coupled model or to the uncoupled baseline, in place.
+
+    The uncoupled baseline tracks its fluid passively (``coupling.track_fluid``:
+    no pressure, no drag), so that it reports the extrudate composition too.
+    """
+    section = case_data.setdefault("coupling", {})
+    section["enabled"] = bool(coupled)
+    section["track_fluid"] = not coupled
 
 
 def _max_stroke(case) -> float:
@@ -631,14 +635,13 @@ def run_sweep(sweep: Sweep, out_dir, quiet: bool = False, log=None) -> SweepResu
         rows, skipped, unsteady = rows_and_notes()
         for c, path in csv_paths.items():
             mine = [r for p, r in rows if p.coupled == c]
-            n_mine = sum(p.coupled == c for p in sweep.points)
+            names = {p.name for p in sweep.points if p.coupled == c}
             which = "" if c is None else f" ({COUPLING_LABEL[c]}: coupling.enabled = {c})"
-            comments = [f"pastex sweep {sweep.source}{which}: {len(mine)} of {n_mine} points; "
+            comments = [f"pastex sweep {sweep.source}{which}: {len(mine)} of {len(names)} points; "
                         "lengths [d], velocities [d/time], pressures [case stress unit]",
                         f"pressure = {sweep.pressure}: {PRESSURE_MEASURES[sweep.pressure]}",
                         f"fit: pastex bb fit {path.name} --model 4 (ram_velocity is converted "
                         "to the die-land velocity by W0/W)"]
-            names = {p.name for p in sweep.points if p.coupled == c}
             comments += [f"failed {n}: {m}" for n, m in failed.items() if n in names]
             comments += [f"skipped {n}: {m}" for n, m in skipped.items() if n in names]
             comments += [f"not steady {n}" for n in unsteady if n in names]

@@ -78,3 +78,17 @@ def test_case_reference_is_current():
     doc = Path(__file__).resolve().parents[1] / "docs" / "case-files.md"
     assert doc.read_text() == case_files_markdown(), (
         "docs/case-files.md is stale: run python -m pastex.scenes > docs/case-files.md")
+
+
+def test_merged_tables_merges_sections_and_leaves_its_input_alone():
+    from pastex.case import merged_tables
+    from pastex.errors import InputError
+
+    base = {"scene": "extrusion", "seed": 1, "paste": {"fill_fraction": 0.6, "basis": "volume"}}
+    out = merged_tables(base, {"paste": {"fill_fraction": 0.55}, "seed": 3,
+                               "coupling": {"enabled": True}})
+    assert out == {"scene": "extrusion", "seed": 3, "coupling": {"enabled": True},
+                   "paste": {"fill_fraction": 0.55, "basis": "volume"}}
+    assert base["paste"]["fill_fraction"] == 0.6 and "coupling" not in base
+    with pytest.raises(InputError, match="seed is a table here but a value"):
+        merged_tables(base, {"seed": {"x": 1}})

@@ -12,6 +12,7 @@ import pytest
 
 from pastex import bb
 from pastex.cli import main
+from pastex.errors import InputError
 from pastex.sweep import load_sweep, point_name, run_sweep
 
 CASE = {
@@ -252,7 +253,7 @@ def test_coupling_axis_and_overrides_build_both_models_on_the_same_dies(tmp_path
     bad = write_sweep(tmp_path / "bad.toml", case_file="ram.toml")
     with bad.open("a") as f:
         f.write("[override.coupling]\npermeability_scale = -1.0\n")
-    with pytest.raises(Exception, match="coupling.permeability_scale"):
+    with pytest.raises(InputError, match="coupling.permeability_scale"):
         load_sweep(bad)
 
 

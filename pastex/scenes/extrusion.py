@@ -477,8 +477,8 @@ class ExtrusionRun:
             half = max(half, 0.5 * case.coupling.resolved_kernel_width(case.die.cell_size,
                                                                        largest))
         #: particles are removed once their kernel has left the die exit
-        self.x_remove = g.x_exit + max(0.5, half)
         self.reach = max(0.5, half)
+        self.x_remove = g.x_exit + self.reach
         self.cell_volume = self.locator.cell_volumes
         self.plan = time_step_plan(case)
         self.duration = run_duration(case)
