@@ -492,7 +492,7 @@ DIMENSIONLESS = (
     "relative_viscosity", "relative_viscosity_stderr", "contact_shear_fraction", "stress_ratio",
     "averaged_strain", "averaged_samples", "n_particles", "steps", "h_min", "h_max",
     "overlap_over_h_min", "wall_time_s", "production_wall_time_s", "paste_particle_steps",
-    "checkpoints",
+    "checkpoints", "contacts_per_particle", "frictional_contact_share",
     "barrel_volume_fraction", "die_volume_fraction", "static_zone_cells",
     "mean_volume_fraction", "extrudate_volume_fraction", "coupling_interval", "coupling_steps",
     "pressure_cells", "fluid_balance_error_max_relative", "pressure_solver_time_s",

@@ -569,3 +569,39 @@ def test_wall_pairs_use_the_wall_friction(tmp_path):
     # the wall friction is what the pair feels: mu_p would give other forces
     paste = collide(clm_commands(1e-300, "granular"), tmp_path=tmp_path)
     assert np.max(np.abs(paste["f"] - ours["f"])) > 1e-3 * scale
+
+
+def test_contact_counts_are_the_overlapping_and_the_frictional_pairs():
+    """The pair style's counters (extract "ncontact", "nhistory") against a
+    count from the positions: every overlapping pair of the sheared 64-sphere
+    box (minimum image of the tilted periodic box) and those with kn delta >
+    F_CL, at the last force evaluation (the rheometer reports their ratio)."""
+    from pastex.engine.engine import ParticleEngine
+    from pastex.engine.packing import build_packing
+
+    kn, f_cl = 1.0e4, 20.0
+    rng = np.random.default_rng(11)
+    diameters = (1.0, 1.4)
+    with ParticleEngine() as eng:
+        build_packing(eng, (32, 32), diameters, 0.55, kn, 1.0, rng)
+        eng.set_force_field(ContactModel(kn, 0.5, critical_load=f_cl),
+                            LubricationModel(0.1, h_min=0.01, kind="full"),
+                            {1: diameters[0], 2: diameters[1]})
+        eng.commands(["timestep 2e-4", "velocity all create 1.0 5 loop geom",
+                      "fix nve all nve/sphere", "fix shear all deform 1 xy erate 0.5 remap v"])
+        eng.run(300)
+        touching = eng.lmp.extract_pair("ncontact")
+        frictional = eng.lmp.extract_pair("nhistory")
+        a = eng.atoms("x", "radius")
+        lo, hi, xy, xz, yz = eng.box()
+    edge = np.asarray(hi) - np.asarray(lo)
+    cell = np.array([[edge[0], 0.0, 0.0], [xy, edge[1], 0.0], [xz, yz, edge[2]]])
+    i, j = np.triu_indices(len(a["x"]), 1)
+    sep = a["x"][i] - a["x"][j]
+    shifts = np.array([(p, q, r) for p in (-1, 0, 1) for q in (-1, 0, 1)
+                       for r in (-1, 0, 1)]) @ cell
+    dist = np.linalg.norm(sep[:, None, :] + shifts[None, :, :], axis=2).min(axis=1)
+    delta = a["radius"][i] + a["radius"][j] - dist
+    assert touching == np.count_nonzero(delta > 0.0)
+    assert frictional == np.count_nonzero(kn * delta > f_cl)
+    assert 0 < frictional < touching, (frictional, touching)

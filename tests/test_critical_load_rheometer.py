@@ -37,6 +37,10 @@ def test_large_critical_load_gives_the_frictionless_branch(tmp_path):
     # the frictionless branch is several times less viscous at phi = 0.52
     assert eta_f > 3.0 * eta_clm, (eta_f, eta_clm)
     assert frictional["contact_shear_fraction"] > clm["contact_shear_fraction"]
+    # the particles touch, but no contact is pressed beyond F_CL
+    assert clm["contacts_per_particle"] > 0.1, clm["contacts_per_particle"]
+    assert clm["frictional_contact_share"] == 0.0
+    assert "frictional_contact_share" not in frictional     # no critical load, no count
     # no contact reaches F_CL: the run is that of mu_p = 0 (same packing, same steps)
     assert clm["steps"] == smooth["steps"]
     assert eta_clm == pytest.approx(smooth["relative_viscosity"], rel=1e-9)

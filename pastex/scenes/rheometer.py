@@ -309,6 +309,7 @@ def run(case: RheometerCase, out_dir: Path, quiet: bool = False) -> dict:
         t_sim = 0.0
         done = 0
         parts = _PARTS + (("cohesion",) if "cohesion" in comp else ())
+        clm = case.contact.critical_load > 0.0
         values = " ".join(f"c_{comp[k]}[*]" for k in parts)
         for n_phase, ph in enumerate(phases):
             eng.command("reset_timestep 0")
@@ -345,6 +346,8 @@ def run(case: RheometerCase, out_dir: Path, quiet: bool = False) -> dict:
                 phase_strain += abs(dstrain)
                 rows.append(_row(ph, strain, phase_strain, t_sim, vec, case.lubrication.viscosity,
                                  parts))
+                if clm:
+                    rows[-1].update(_contact_counts(eng))
                 prog.update(done, f"strain {strain:.3g}")
             if ph.rate != 0.0:
                 eng.command("unfix pastex_def")
@@ -385,6 +388,16 @@ def _watchdog(case: RheometerCase, plan, eng, edge: float):
     fixes = {"overlap": "lower shear.rate"}
     return Watchdog("rheometer", plan.dt, mean_d, 0.5 * abs(case.shear.rate) * edge,
                     overlap_bound=case.watchdog.max_overlap, fixes=fixes, engine=eng)
+
+
+def _contact_counts(eng) -> dict:
+    """Contacts per particle, and the share of them pressed beyond the critical
+    load (frictional), at the last force evaluation (pair style contact/clm/pastex)."""
+    n = max(eng.natoms, 1)
+    frictional = float(eng.lmp.extract_pair("nhistory"))
+    touching = float(eng.lmp.extract_pair("ncontact"))
+    return {"contacts_per_particle": 2.0 * touching / n,
+            "frictional_contact_share": frictional / touching if touching else math.nan}
 
 
 def _row(ph: _Phase, strain, phase_strain, t, vec, eta, names=_PARTS) -> dict:
@@ -456,6 +469,12 @@ def summarize(case, plan, rows, phi, n_particles, steps) -> dict:
         "h_max": case.lubrication.h_max,
         "max_pair_virial_residual": float(max(x["pair_virial_residual"] for x in rows)),
     }
+    if "frictional_contact_share" in col:
+        # instantaneous at the end of each sample, averaged over the window
+        out["contacts_per_particle"] = float(np.mean(col["contacts_per_particle"]))
+        share = col["frictional_contact_share"]
+        out["frictional_contact_share"] = float(np.mean(share[np.isfinite(share)])) \
+            if np.isfinite(share).any() else math.nan
     out.update(hardness(case, plan, pres))
     if s.protocol == "reversal":
         out.update(_reversal_figures(rows, tau_h))

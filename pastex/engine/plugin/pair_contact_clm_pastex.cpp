@@ -98,6 +98,7 @@ PairContactClmPastex::PairContactClmPastex(LAMMPS *lmp) : Pair(lmp)
   mu = fcl = nullptr;
   maxrad = nullptr;
   nstored = 0.0;
+  ntouching = 0.0;
   ncall = 0;
 }
 
@@ -248,13 +249,15 @@ double PairContactClmPastex::init_one(int i, int j)
 }
 
 /* ----------------------------------------------------------------------
-   "nhistory": contacts held in the history after the last evaluation
+   "nhistory": contacts held in the history after the last evaluation (the
+   frictional ones); "ncontact": touching pairs in the last evaluation
 ------------------------------------------------------------------------- */
 
 void *PairContactClmPastex::extract(const char *str, int &dim)
 {
   dim = 0;
   if (strcmp(str, "nhistory") == 0) return (void *) &nstored;
+  if (strcmp(str, "ncontact") == 0) return (void *) &ntouching;
   return nullptr;
 }
 
@@ -278,6 +281,7 @@ void PairContactClmPastex::compute(int eflag, int vflag)
   const int update_history = update->setupflag ? 0 : 1;
   const double dt = update->dt;
 
+  long touching = 0;
   const int inum = list->inum;
   const int *const ilist = list->ilist;
   const int *const numneigh = list->numneigh;
@@ -308,6 +312,7 @@ void PairContactClmPastex::compute(int eflag, int vflag)
         continue;
       }
 
+      ++touching;
       const double r = sqrt(rsq);
       const double rinv = 1.0 / r;
       const double nx = delx * rinv, ny = dely * rinv, nz = delz * rinv;
@@ -437,6 +442,7 @@ void PairContactClmPastex::compute(int eflag, int vflag)
       ++it;
   }
   nstored = (double) history.size();
+  ntouching = (double) touching;
 
   if (vflag_fdotr) virial_fdotr_compute();
 }

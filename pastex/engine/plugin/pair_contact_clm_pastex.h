@@ -56,6 +56,7 @@ class PairContactClmPastex : public Pair {
   double **fcl;             // critical load per type pair [force]
   double *maxrad;           // largest radius of each type at init [length]
   double nstored;           // contacts in the history after the last evaluation
+  double ntouching;         // touching pairs in the last evaluation
   bigint ncall;             // evaluations so far (stamps Slip::seen)
   std::unordered_map<PairKey, Slip, PairKeyHash> history;
 
