@@ -658,8 +658,28 @@ class SweepResult:
     csv_paths: list = None
 
 
+def _comparable_case(data: dict) -> dict | None:
+    """A point's case as compared for reuse: read through the current schema
+    (so a key added since with its default, such as ``[watchdog]``, is no
+    difference), title and ``[output]`` aside (what a run writes besides its
+    results does not change them); None if it no longer reads."""
+    from pastex.case import to_dict
+    from pastex.scenes import load_case
+
+    try:
+        full = json.loads(json.dumps(to_dict(load_case(data=data)[1])))
+    except InputError:
+        return None
+    full.pop("title", None)
+    full.pop("output", None)
+    return full
+
+
 def _same_case(stored: dict, wanted: dict) -> bool:
-    return json.loads(json.dumps(stored)) == json.loads(json.dumps(wanted))
+    if json.loads(json.dumps(stored)) == json.loads(json.dumps(wanted)):
+        return True
+    old = _comparable_case(stored)
+    return old is not None and old == _comparable_case(wanted)
 
 
 def _hms(seconds: float) -> str:

@@ -6,6 +6,7 @@ data, but they exercise the real scene, the worker processes and the CSV.
 """
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -109,8 +110,6 @@ def test_one_row_per_point_read_by_bb(swept):
 
 
 def test_second_call_reruns_nothing_and_a_removed_point_is_rerun(swept, capsys):
-    import shutil
-
     sweep_file, out, code = swept
     assert code == 0
     summaries = sorted((out / "points").glob("*/summary.json"))
@@ -137,6 +136,26 @@ def test_second_call_reruns_nothing_and_a_removed_point_is_rerun(swept, capsys):
             assert p.stat().st_mtime_ns == t
     assert len(data_rows(out / "bb_data.csv")) == 4
     assert not list((out / "points").glob(".*"))  # no temporary directories left
+
+
+def test_points_of_an_older_pastex_are_reused(swept, tmp_path, capsys):
+    """A point whose case.json predates keys added since with their defaults
+    ([watchdog], the checkpoint keys of [output]) is the same case: reused."""
+    sweep_file, out, code = swept
+    work = tmp_path / "older"
+    shutil.copytree(out, work)
+    for cfile in (work / "points").glob("*/case.json"):
+        stored = json.loads(cfile.read_text())
+        assert stored.pop("watchdog") == {"max_overlap": 0.25}
+        for key in ("checkpoint_minutes", "checkpoint_every"):
+            stored["output"].pop(key)
+        cfile.write_text(json.dumps(stored))
+    result = run_sweep(load_sweep(sweep_file), work, quiet=True)
+    assert result.ran == [] and len(result.reused) == 4
+    # a changed value of a key the old file lacks is still a different case
+    changed = write_sweep(tmp_path / "changed.toml", case=dict(CASE, watchdog={"max_overlap": 0.1}))
+    assert main(["sweep", str(changed), "--out", str(work), "--quiet"]) == 2
+    assert "holds a run of a different case" in capsys.readouterr().err
 
 
 def test_resuming_with_another_case_is_refused(swept, tmp_path, capsys):
