@@ -28,8 +28,9 @@ with exp(-P*/P)).
     python examples/flow_curve.py [--out runs/flow_curve] [--workers 2]
         [--phis 0.50 0.56] [--seeds 1 2 3] [--table] [--plot-only]
 
-About 48 runs of 400 particles to a strain of 2.5, 1.5-3 min each on one
-core; its last line is one JSON object with the headline numbers.
+42 runs of 200 particles to a strain of 2, 2-4 min each on one core (a
+400-particle box to a strain of 2.5 took 10 min with three runs sharing the
+two cores); its last line is one JSON object with the headline numbers.
 """
 
 from __future__ import annotations
@@ -49,8 +50,11 @@ from pastex.migration import mean_band
 
 #: volume fractions: continuous (0.50) and, by the seed's text, discontinuous (0.56)
 PHIS = (0.50, 0.56)
-#: gdot/gdot_0: 0.01 frictionless, 1 frictional (seed section 3.3.2)
-RATIOS = (0.01, 0.03, 0.06, 0.1, 0.2, 0.4, 1.0, 3.0)
+#: gdot/gdot_0 at each phi: frictionless (seed section 3.3.2: 0.01) to
+#: frictional (1); closer about the onset, which the denser paste reaches at a
+#: lower rate (its pressure at one rate is higher)
+RATIOS = {0.50: (0.01, 0.03, 0.06, 0.1, 0.2, 0.5, 1.5),
+          0.56: (0.003, 0.01, 0.02, 0.04, 0.1, 0.3, 1.0)}
 SEEDS = (1, 2, 3)
 #: imposed shear rate [1/time] and fluid viscosity [force time/length^2]
 RATE = 0.1
@@ -80,7 +84,7 @@ def case_data(phi: float, ratio: float, seed: int) -> dict:
         "title": f"flow curve: phi = {phi:g}, gdot/gdot_0 = {ratio:g}, seed {seed}",
         "seed": int(seed),
         "paste": {"diameters": [DIAMETER, 1.4 * DIAMETER], "basis": "volume",
-                  "small_share": 0.5, "volume_fraction": float(phi), "count": 400},
+                  "small_share": 0.5, "volume_fraction": float(phi), "count": 200},
         # kn 2e6: the step is lubrication-limited up to it (advise's
         # stiffness_free_up_to); F_CL/kn <= 2.4e-5 d (the seed: ~1e-5 at most)
         "contact": {"stiffness": 2.0e6, "friction": FRICTION,
@@ -88,8 +92,8 @@ def case_data(phi: float, ratio: float, seed: int) -> dict:
         # h_min 0.005 d_ij: the seed finds the rheology unchanged below it (section 3.3.1)
         "lubrication": {"viscosity": VISCOSITY, "model": "full", "h_min": 0.005,
                         "h_max": 0.05},
-        "shear": {"rate": RATE, "protocol": "steady", "strain": 2.5, "samples_per_strain": 40},
-        "run": {"average_from": 0.4},
+        "shear": {"rate": RATE, "protocol": "steady", "strain": 2.0, "samples_per_strain": 40},
+        "run": {"average_from": 0.5},
         "time": {"stokes_max": 0.1},
     }
 
@@ -101,7 +105,7 @@ def run_name(phi: float, ratio: float, seed: int) -> str:
 def plan(phis, seeds) -> list[dict]:
     """Every run, the costly frictional end first."""
     return [dict(phi=p, ratio=r, seed=s) for s in seeds for p in sorted(phis, reverse=True)
-            for r in sorted(RATIOS, reverse=True)]
+            for r in sorted(RATIOS[p], reverse=True)]
 
 
 def _comparable(case: dict) -> dict:
@@ -204,11 +208,13 @@ def onset_estimates(summaries) -> list[float]:
 
 def aggregate(out: Path, phis, seeds) -> dict:
     """Means and 3-standard-error bands over seeds, the model beside them."""
-    result = {"rate": RATE, "ratios": list(RATIOS), "seeds": list(seeds), "phis": {}}
+    result = {"rate": RATE, "ratios": {f"{p:g}": list(RATIOS[p]) for p in phis},
+              "seeds": list(seeds), "phis": {}}
     pooled = []
     for phi in phis:
         points, runs = {}, []
-        for r in RATIOS:
+        ratios = RATIOS[phi]
+        for r in ratios:
             found = [s for s in (_summary(out, dict(phi=phi, ratio=r, seed=k)) for k in seeds)
                      if s is not None]
             g = {"runs": len(found), "steady": sum(bool(s["steady"]) for s in found)}
@@ -220,9 +226,9 @@ def aggregate(out: Path, phis, seeds) -> dict:
             runs += [(s, critical_load_for(r)) for s in found]
         est = onset_estimates(runs)
         pooled += est
-        eta = [points[f"{r:g}"]["relative_viscosity"][0] for r in RATIOS]
+        eta = [points[f"{r:g}"]["relative_viscosity"][0] for r in ratios]
         slopes = [math.log(b / a) / math.log(r2 / r1)
-                  for (r1, a), (r2, b) in zip(zip(RATIOS, eta), zip(RATIOS[1:], eta[1:]))
+                  for (r1, a), (r2, b) in zip(zip(ratios, eta), zip(ratios[1:], eta[1:]))
                   if a > 0 and b > 0]
         result["phis"][f"{phi:g}"] = {
             "points": points, "model": model_plateaus(phi),
@@ -316,8 +322,9 @@ def headline(result: dict) -> dict:
     line = {"onset_over_fcl": result["onset_over_fcl_pooled"]}
     for phi, entry in result["phis"].items():
         pts = entry["points"]
-        line[f"phi{phi}_eta_frictionless"] = pts[f"{RATIOS[0]:g}"]["relative_viscosity"]
-        line[f"phi{phi}_eta_frictional"] = pts[f"{RATIOS[-1]:g}"]["relative_viscosity"]
+        ratios = RATIOS[float(phi)]
+        line[f"phi{phi}_eta_frictionless"] = pts[f"{ratios[0]:g}"]["relative_viscosity"]
+        line[f"phi{phi}_eta_frictional"] = pts[f"{ratios[-1]:g}"]["relative_viscosity"]
         line[f"phi{phi}_model"] = entry["model"]
         line[f"phi{phi}_steepest_log_slope"] = entry["steepest_log_slope"]
         line[f"phi{phi}_onset_over_fcl"] = entry["onset_over_fcl"]
@@ -328,7 +335,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, default=Path("runs/flow_curve"))
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--phis", type=float, nargs="+", default=list(PHIS))
+    ap.add_argument("--phis", type=float, nargs="+", default=list(PHIS), choices=list(RATIOS))
     ap.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
     ap.add_argument("--plot-only", action="store_true", help="aggregate and plot what is there")
     ap.add_argument("--table", action="store_true", help="print the markdown tables")
