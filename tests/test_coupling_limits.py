@@ -186,3 +186,27 @@ def test_cavitating_paste_leaves_a_seepage_exit_with_its_liquid(stretch):
     assert out["fluid"] / out["solid"] == pytest.approx(liquid_per_solid, rel=0.03)
     assert max(abs(r["balance_error_relative"]) for r in c.rows) < 1e-6
     eng.close()
+
+
+def test_a_ram_outrunning_the_coupling_says_where_and_when():
+    """A ram face crossing a whole pressure cell (2 d) between coupling steps
+    (40 d/time x 0.1 time = 4 d) stops the run, saying where the face went,
+    at which step, and what to do."""
+    from pastex.errors import RunFailed
+
+    rng = np.random.default_rng(5)
+    pos = jittered_lattice([2.1, -W / 2 + 0.1, 0.0], [L - 0.1, W / 2 - 0.1, DEPTH], 1.3, 0.15, rng)
+    eng = frozen_bed(pos, np.ones(len(pos)), [-2, -W / 2 - 2, 0], [L + 8, W / 2 + 2, DEPTH])
+    v_ram = 40.0
+    ram = MovingBoundary(0, +1, lambda: 2.0 + v_ram * c._steps * c.dt, area=W * DEPTH)
+    c = _coupler(eng, rectangle_mesh(L, W, 10, 4, origin=(0.0, -W / 2)),
+                 {"right": FixedPressure(0.0)}, scheme="implicit", interval=100,
+                 open_boundaries=("right",), open_region=lambda x, y: x > L, moving=ram)
+    with pytest.raises(RunFailed) as err:
+        for _ in range(5):
+            c.advance(100)
+    eng.close()
+    message = str(err.value)
+    assert "from 6 d to 10 d" in message, message
+    assert "step ending at 200, time 0.2" in message, message
+    assert "shorten coupling.interval" in message

@@ -442,8 +442,9 @@ class PoreCoupler:
         c = self.map.centers[:, self.moving.axis]
         return self.moving.side * (c - position) > 0
 
-    def _available(self, position, active):
-        """Volume [d^3] of each active cell on the paste side of the boundary."""
+    def _available(self, position, active, now=None):
+        """Volume [d^3] of each active cell on the paste side of the boundary
+        at ``position`` (the ram face's position ``now``, if that is another)."""
         vol = self.map.cell_volumes
         if self.moving is None or position is None:
             return np.where(active, vol, 0.0)
@@ -459,8 +460,11 @@ class PoreCoupler:
         give = (~active) & (avail > 0)
         to = self._ahead[give]
         if np.any(to < 0) or np.any(~active[to]):
-            raise RunFailed("the ram face crossed more than half a pressure cell without a "
-                            "coupling step: shorten coupling.interval")
+            moved = f"from {position:.4g} d to {now:.4g} d" if now is not None else \
+                f"to {position:.4g} d"
+            raise RunFailed(f"the ram face moved {moved}, across more than half a pressure "
+                            f"cell, in one coupling interval (the step ending at {self._steps}, "
+                            f"time {self._steps * self.dt:.4g}): shorten coupling.interval")
         np.add.at(out, to, avail[give])
         return out
 
@@ -567,7 +571,7 @@ class PoreCoupler:
             vs0 = w0.spread(vol0)
             g0 = self._gas_cells(w0, ids0)
         self._last_active, self._last_vs = active, vs1
-        avail0 = self._available(pos0, active)
+        avail0 = self._available(pos0, active, now=position)
         # displacements of the particles present at both ends
         if np.array_equal(ids0, a["id"]):        # no particle came or went
             found = np.ones(len(ids0), bool)
