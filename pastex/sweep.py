@@ -702,10 +702,15 @@ def _pool(sweep: Sweep, workers: int, say):
     import multiprocessing as mp
 
     if sweep.executor == "local":
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                    initializer=_init_worker,
-                                    initargs=(os.getpid(),)) as pool:
+        pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                      initializer=_init_worker, initargs=(os.getpid(),))
+        try:
             yield pool
+        except BaseException:
+            _stop_local_pool(pool)
+            raise
+        finally:
+            pool.shutdown(wait=True)
         return
     from distributed import Client, LocalCluster
 
@@ -735,6 +740,23 @@ def _pool(sweep: Sweep, workers: int, say):
             yield pool
         finally:
             pool.shutdown(wait=False)
+
+
+def _stop_local_pool(pool) -> None:
+    """Stop a local pool now (an interrupt): the points not started are
+    cancelled, the running ones killed (they write atomically, so nothing of
+    theirs is left but a hidden directory, removed by :func:`run_sweep`).
+
+    The pool cancels its own pending futures (``cancel_futures``): a future
+    cancelled from outside would make the pool's manager thread fail on it
+    when it finds its workers gone (Python 3.11's InvalidStateError).
+    """
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        proc.terminate()
+    for proc in procs:
+        proc.join(timeout=10.0)
 
 
 def run_sweep(sweep: Sweep, out_dir, quiet: bool = False, log=None) -> SweepResult:
@@ -898,8 +920,17 @@ def run_sweep(sweep: Sweep, out_dir, quiet: bool = False, log=None) -> SweepResu
                     say(f"point {done_count}/{n_total} {p.name} {status} ({note}); "
                         f"elapsed {_hms(elapsed)}, ETA {_hms(eta)}")
             except KeyboardInterrupt:
-                for fut in futures:
-                    fut.cancel()
+                if sweep.executor == "local":
+                    # stop now, not when the running points end, and leave
+                    # no hidden directory of theirs behind
+                    from pastex.output import _remove_abandoned
+
+                    _stop_local_pool(pool)
+                    for p in todo:
+                        _remove_abandoned(points_dir / p.name, points_dir.resolve(), "--out")
+                else:
+                    for fut in futures:
+                        fut.cancel()
                 raise
     rows, skipped, unsteady = write()
     for n, m in skipped.items():

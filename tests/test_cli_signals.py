@@ -123,3 +123,63 @@ def test_stop_runs_ends_a_run_from_another_thread():
     assert eng.lmp.extract_global("ntimestep") == stopped
     eng.close()
     assert not eng.stop_run() and eng not in engine_module._LIVE
+
+
+SWEEP = """[sweep]
+die_lengths = [4.0]
+ram_velocities = [0.001, 0.002]
+workers = 1
+[case]
+scene = "extrusion"
+seed = 3
+[case.die]
+preset = "small"
+barrel_length = 30.0
+[case.paste]
+fill_fraction = 0.58
+[case.contact]
+stiffness = 1.0e3
+friction = 1.0
+[case.lubrication]
+viscosity = 0.05
+h_min = 0.02
+h_max = 0.1
+[case.drive]
+kind = "ram"
+ram_stroke = 1.0
+[case.run]
+compaction_steps = 3000
+"""
+
+
+@pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
+def test_sigterm_stops_a_sweep_without_waiting_for_its_points(tmp_path):
+    """SIGTERM to ``pastex sweep`` ends it within seconds, with the running
+    point killed (a 1 d stroke at 0.001 d/time: an hour) and the pending one never
+    started, no hidden point directory left and no traceback."""
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(SWEEP)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    proc = subprocess.Popen([sys.executable, "-m", "pastex", "sweep", str(sweep), "--out",
+                             str(tmp_path / "out")], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env)
+    points = tmp_path / "out" / "points"
+    deadline = time.time() + 120.0
+    while time.time() < deadline and proc.poll() is None and not list(points.glob(".*")):
+        time.sleep(0.2)
+    assert list(points.glob(".*")), proc.communicate()
+    time.sleep(3.0)             # the worker is packing or stepping
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        raise AssertionError("the sweep did not stop within 60 s of SIGTERM")
+    waited = time.monotonic() - t0
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err, err
+    assert waited < 20.0, f"{waited:.1f} s from SIGTERM to exit"
+    assert list(points.iterdir()) == [], list(points.iterdir())
