@@ -36,12 +36,9 @@ two cores); its last line is one JSON object with the headline numbers.
 from __future__ import annotations
 
 import argparse
-import concurrent.futures as cf
 import json
 import math
-import os
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -108,54 +105,12 @@ def plan(phis, seeds) -> list[dict]:
             for r in sorted(RATIOS[p], reverse=True)]
 
 
-def _comparable(case: dict) -> dict:
-    return {k: v for k, v in case.items() if k not in ("title", "output")}
-
-
-def finished(spec: dict, out: Path) -> bool:
-    """Whether the run of ``spec`` is in ``out``; a run there of another case stops the study."""
-    target = out / run_name(**spec)
-    if not (target / "summary.json").is_file():
-        return False
-    stored = json.loads((target / "case.json").read_text())
-    if _comparable(stored) != _comparable(case_data(**spec)):
-        raise SystemExit(f"{target} holds a run of another case (case.json differs from the "
-                         "study's); use another --out, or move it away")
-    return True
-
-
-def _run(spec: dict, out: Path) -> tuple[str, float]:
-    from pastex.sweep import run_point
-
-    if finished(spec, out):         # another process of the study ran it meanwhile
-        return run_name(**spec), 0.0
-    t0 = time.perf_counter()
-    run_point(case_data(**spec), str(out / run_name(**spec)))
-    return run_name(**spec), time.perf_counter() - t0
-
-
 def run_all(runs, out: Path, workers: int) -> None:
-    """Run what is missing on ``workers`` processes, reporting each as it ends."""
-    from pastex.sweep import _init_worker
+    """Run what is missing on ``workers`` processes, reporting each as it ends
+    (:func:`pastex.study.run_missing`)."""
+    from pastex.study import run_missing
 
-    todo = [r for r in runs if not finished(r, out)]
-    print(f"flow curve: {len(runs) - len(todo)} of {len(runs)} runs done, "
-          f"{len(todo)} to go on {workers} worker(s)", flush=True)
-    if not todo:
-        return
-    out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    with cf.ProcessPoolExecutor(workers, initializer=_init_worker,
-                                initargs=(os.getpid(),)) as pool:
-        futures = {pool.submit(_run, r, out): r for r in todo}
-        for i, fut in enumerate(cf.as_completed(futures), 1):
-            spec = futures[fut]
-            try:
-                name, wall = fut.result()
-                print(f"  [{i}/{len(todo)}] {name}: {wall / 60:.1f} min "
-                      f"(elapsed {(time.perf_counter() - t0) / 60:.1f} min)", flush=True)
-            except Exception as err:          # keep the others going; report at the end
-                print(f"  [{i}/{len(todo)}] {run_name(**spec)} FAILED: {err}", flush=True)
+    run_missing({run_name(**r): case_data(**r) for r in runs}, out, workers, "flow curve")
 
 
 # ---------------------------------------------------------------------------
