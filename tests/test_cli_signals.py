@@ -56,6 +56,20 @@ def wait_for_stepping(proc, tmp_path, timeout=120.0):
     raise AssertionError(f"the run did not start stepping: {proc.communicate()}")
 
 
+def terminate(proc, timeout):
+    """SIGTERM to ``proc``; its stderr and the seconds it took to exit 130."""
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    try:
+        _, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        raise AssertionError(f"SIGTERM not acted on within {timeout} s")
+    assert proc.returncode == 130, err
+    return err, time.monotonic() - t0
+
+
 @pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
 def test_sigterm_removes_the_half_written_run(tmp_path):
     proc = start(tmp_path, samples=400)
@@ -79,16 +93,7 @@ def test_sigterm_stops_a_long_lammps_run_within_seconds(tmp_path):
     runs = [line.split() for line in (hidden / "log.lammps").read_text().splitlines()
             if line.startswith("run ")]
     assert int(runs[-1][1]) > 1_000_000
-    t0 = time.monotonic()
-    proc.send_signal(signal.SIGTERM)
-    try:
-        _, err = proc.communicate(timeout=30)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
-        raise AssertionError("SIGTERM not acted on within 30 s")
-    waited = time.monotonic() - t0
-    assert proc.returncode == 130, err
+    err, waited = terminate(proc, 30)
     assert "interrupted" in err
     assert waited < 10.0, f"{waited:.1f} s from SIGTERM to exit"
     # no half-written output: neither the directory nor its hidden twin
@@ -170,16 +175,7 @@ def test_sigterm_stops_a_sweep_without_waiting_for_its_points(tmp_path):
         time.sleep(0.2)
     assert list(points.glob(".*")), proc.communicate()
     time.sleep(3.0)             # the worker is packing or stepping
-    t0 = time.monotonic()
-    proc.send_signal(signal.SIGTERM)
-    try:
-        _, err = proc.communicate(timeout=60)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
-        raise AssertionError("the sweep did not stop within 60 s of SIGTERM")
-    waited = time.monotonic() - t0
-    assert proc.returncode == 130, err
+    err, waited = terminate(proc, 60)
     assert "interrupted" in err and "Traceback" not in err, err
     assert waited < 20.0, f"{waited:.1f} s from SIGTERM to exit"
     assert list(points.iterdir()) == [], list(points.iterdir())
