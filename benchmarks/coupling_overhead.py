@@ -20,28 +20,21 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-from pastex.case import derived_case
+from _child import run_case
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "coupled_small_die.toml"
 
 
 def run_once(enabled: bool, stroke: float, cell_size, workdir: Path, tag: str) -> dict:
-    case = workdir / f"{tag}.toml"
     coupling = {"enabled": enabled}
     if cell_size:
         coupling["cell_size"] = cell_size
-    case.write_text(derived_case(EXAMPLE, drive={"ram_stroke": stroke}, coupling=coupling))
-    out = workdir / tag
-    subprocess.run([sys.executable, "-m", "pastex", "run", str(case), "--out", str(out),
-                    "--quiet"], check=True)
-    s = json.loads((out / "summary.json").read_text())
-    speed = s["paste_particle_steps"] / s["production_wall_time_s"]
-    res = {"speed": speed, "production_wall_time_s": s["production_wall_time_s"],
+    s = run_case(EXAMPLE, workdir, tag, drive={"ram_stroke": stroke}, coupling=coupling)
+    res = {"speed": s["speed"], "production_wall_time_s": s["production_wall_time_s"],
            "particle_steps": s["paste_particle_steps"]}
     if enabled:
         res["pressure_solver_time_s"] = s["pressure_solver_time_s"]
