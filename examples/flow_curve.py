@@ -234,6 +234,7 @@ def plot(out: Path, result: dict) -> Path:
     import matplotlib.pyplot as plt
 
     p_star = result["onset_over_fcl_pooled"][0]
+    seeds = ", ".join(str(k) for k in result["seeds"])
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.4))
     colors = plt.get_cmap("viridis")(np.linspace(0.1, 0.8, len(result["phis"])))
     for color, (phi, entry) in zip(colors, result["phis"].items()):
@@ -241,10 +242,11 @@ def plot(out: Path, result: dict) -> Path:
         eta = np.array([g["relative_viscosity"] for g in entry["points"].values()])
         ok = np.isfinite(eta[:, 0])
         ax.errorbar(r[ok], eta[ok, 0], yerr=eta[ok, 1], fmt="o", color=color, capsize=3,
-                    label=f"phi = {phi} (3 seeds, 3 SE)")
+                    label=f"phi = {phi} (seeds {seeds}; 3 SE)")
         if math.isfinite(p_star):
             x, y, _, _ = model_curve(float(phi), p_star)
-            ax.plot(x, y, "-", color=color, lw=1, label=f"model, P* = {p_star:.2g} F_CL/d^2")
+            ax.plot(x, y, "-", color=color, lw=1,
+                    label=f"model at phi = {phi}, P* = {p_star:.2g} F_CL/d^2")
         for name, ls in (("frictionless", ":"), ("frictional", "--")):
             ax.axhline(entry["model"][name], color=color, ls=ls, lw=0.8)
         pf = np.array([g["pressure_over_fcl"][0] for g in entry["points"].values()])
