@@ -9,21 +9,19 @@ at 1, thickening between two quasi-Newtonian branches at an onset stress
 independent of phi, continuous below phi ~ 0.53 and discontinuous above.
 """
 
-import importlib.util
 import os
 from pathlib import Path
 
 import pytest
 
+from tests.validation.examples import load_example
+
 pytestmark = pytest.mark.validation
-ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
-    spec = importlib.util.spec_from_file_location("flow_curve", ROOT / "examples" / "flow_curve.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_example("flow_curve")
     root = Path(os.environ.get("PASTEX_VALIDATION_OUT", tmp_path_factory.mktemp("v")))
     out = root / "flow_curve"
     assert mod.main(["--out", str(out), "--workers", "2"]) == 0

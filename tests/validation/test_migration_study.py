@@ -12,23 +12,19 @@ frictional one (``yield``, phi_0 0.61), which dilates to flow, fails them
 ram, is the paste the experiments describe.
 """
 
-import importlib.util
 import math
 import os
 from pathlib import Path
 
 import pytest
 
+from tests.validation.examples import load_example
+
 pytestmark = pytest.mark.validation
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def _study():
-    spec = importlib.util.spec_from_file_location("migration_study",
-                                                  ROOT / "examples" / "migration_study.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_example("migration_study")
 
 
 @pytest.fixture(scope="module")
