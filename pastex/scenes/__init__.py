@@ -16,6 +16,7 @@ SCENES = {
     "rheometer": ("pastex.scenes.rheometer", "RheometerCase"),
     "extrusion": ("pastex.scenes.extrusion", "ExtrusionCase"),
     "column": ("pastex.scenes.column", "ColumnCase"),
+    "channel": ("pastex.scenes.channel", "ChannelCase"),
 }
 
 #: the built-in case ``pastex run`` uses when given no file

@@ -33,6 +33,7 @@ SIZE_KEYS = {
     "extrusion": ("die.barrel_length", "die.barrel_width", "die.die_length", "die.die_width",
                   "die.depth"),
     "column": ("column.width", "column.depth", "column.height"),
+    "channel": ("channel.length", "channel.height", "channel.depth"),
 }
 #: scene -> the keys that set its run length (with the time step)
 LENGTH_KEYS = {
@@ -41,11 +42,13 @@ LENGTH_KEYS = {
                            "shear.rate"),
     "extrusion": ("run.duration", "drive.ram_stroke", "drive.ram_velocity"),
     "column": ("run.duration",),
+    "channel": ("run.duration", "run.strain", "run.rate_estimate", "drive.force"),
 }
 #: scene -> integer keys that are step counts of LAMMPS runs of their own
 STEP_KEYS = {
     "extrusion": ("run.compaction_steps",),
     "column": ("run.jam_steps", "run.settle_steps"),
+    "channel": ("run.compaction_steps",),
 }
 
 
@@ -179,7 +182,7 @@ def _check_rows(scene: str, case, advice: dict) -> None:
         # a sample interval is at least one step
         rows = min(strain * s.samples_per_strain, advice.get("steps") or math.inf)
         keys = f"shear.samples_per_strain = {s.samples_per_strain:,} over a strain of {strain:g}"
-    elif scene == "column":
+    elif scene in ("column", "channel"):
         rows, keys = case.run.samples, "run.samples"
     else:
         return
