@@ -8,6 +8,10 @@ rheometer
     particle-pressure parts against strain; ``reversal.png`` (reversal
     protocol): |hydrodynamic| and |contact| shear stress after reversal over
     their steady values, log-log (seed fig. 4.1 inset).
+channel
+    ``profiles.png`` (u_x over the centreline value, phi, P, sigma_xy across
+    the channel, sheared bands shaded; seed figs. 5.3, 5.4) and
+    ``timeseries.png`` (ram velocity; wall force and ram force against F_app).
 extrusion
     ``velocity.png`` (speed with streamlines, seed fig. 6.2), ``stress.png``
     (mean normal stress P and axial stress -sigma_xx, seed fig. 6.9a),
@@ -43,7 +47,7 @@ import numpy as np
 
 from pastex.errors import InputError
 
-__all__ = ["plot_run", "plot_rheometer", "plot_extrusion", "CellFields",
+__all__ = ["plot_run", "plot_rheometer", "plot_extrusion", "plot_channel", "CellFields",
            "read_cell_fields", "read_columns", "PlotSkipped"]
 
 #: footer of every figure
@@ -327,8 +331,97 @@ def plot_run(run_dir, out_dir=None, frame: int | None = None) -> list[Path]:
         out_dir.mkdir(parents=True, exist_ok=True)
         ts = read_columns(run_dir / "timeseries.csv", ("time", "settlement"))
         return [consolidation_plot(ts, summary, out_dir / "consolidation.png")]
+    if scene == "channel":
+        if frame is not None:
+            raise InputError("--frame applies to extrusion runs; this is a channel run")
+        return plot_channel(run_dir, out_dir, summary)
     raise InputError(f"{run_dir / 'summary.json'}: key 'scene' is {scene!r}; "
-                     "pastex plot knows 'rheometer', 'extrusion' and 'column'")
+                     "pastex plot knows 'rheometer', 'extrusion', 'column' and 'channel'")
+
+
+def plot_channel(run_dir, out_dir, summary: dict | None = None) -> list[Path]:
+    """``profiles.png`` (u_x/u_c, phi, P and sigma_xy across the channel) and
+    ``timeseries.png`` (ram velocity, wall and ram forces against F_app) of a channel run.
+
+    Parameters
+    ----------
+    run_dir, out_dir : path
+        Run directory and output directory.
+    summary : dict, optional
+        The run's summary (read if not given).
+
+    Returns
+    -------
+    list of Path
+    """
+    run_dir, out_dir = Path(run_dir), Path(out_dir)
+    summary = summary if summary is not None else read_summary(run_dir)
+    prof = read_columns(run_dir / "profiles.csv", ("y", "velocity_x", "volume_fraction",
+                                                   "pressure", "shear_stress"))
+    ts = read_columns(run_dir / "timeseries.csv", ("time", "ram_velocity", "wall_force",
+                                                   "ram_contact_force", "applied_force"))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return [channel_profile_plot(prof, summary, out_dir / "profiles.png"),
+            channel_timeseries_plot(ts, summary, out_dir / "timeseries.png")]
+
+
+def channel_profile_plot(prof: dict, summary: dict, path) -> Path:
+    """Profiles across a channel: u_x over the centreline value, phi, P, sigma_xy.
+
+    The wall faces (y = +-W/2) are dashed, the sheared bands (``band_width``
+    of the summary from each face) shaded.
+    """
+    fig, axes = _subplots(1, 4, figsize=(13.0, 4.0), sharey=True)
+    y = prof["y"]
+    u_c = summary.get("centreline_velocity") or math.nan
+    half = 0.5 * summary.get("width", math.nan)
+    inside = np.abs(y) <= half + 0.5
+    panels = ((prof["velocity_x"] / u_c, "u_x / u_centre [-]"),
+              (prof["volume_fraction"], "volume fraction \u03c6 [-]"),
+              (prof["pressure"], "particle pressure P [kn/d]"),
+              (prof["shear_stress"], "shear stress \u03c3_xy [kn/d]"))
+    for ax, (values, label) in zip(axes, panels):
+        ax.plot(values[inside], y[inside], "o-", ms=3)
+        ax.set_xlabel(label)
+        ax.grid(alpha=0.3)
+        for sign in (-1, 1):
+            ax.axhline(sign * half, color="k", ls="--", lw=0.8)
+            band = summary.get("band_width_lower" if sign < 0 else "band_width_upper")
+            if band is not None and math.isfinite(band):
+                lo, hi = sorted((sign * half, sign * (half - band)))
+                ax.axhspan(lo, hi, color="C1", alpha=0.15)
+    axes[0].axvline(summary.get("band_fraction", 0.9), color="C1", lw=0.8)
+    axes[0].set_ylabel("y [d]")
+    fig.suptitle(f"channel: F_app {summary.get('applied_force', math.nan):.4g}, "
+                 f"u_centre {u_c:.3g} d/\u03c4, band width "
+                 f"{summary.get('band_width', math.nan):.3g} d, \u03c6 "
+                 f"{summary.get('volume_fraction', math.nan):.3f}", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def channel_timeseries_plot(ts: dict, summary: dict, path) -> Path:
+    """Ram velocity, and wall force and ram contact force against F_app, over time;
+    the averaging window shaded."""
+    fig, (a1, a2) = _subplots(1, 2, figsize=(10.0, 4.0))
+    t = ts["time"]
+    a1.plot(t, ts["ram_velocity"], "-", color="C0")
+    a1.set_ylabel("ram velocity [d/\u03c4]")
+    a2.plot(t, ts["wall_force"], "-", color="C2", label="force on the walls")
+    a2.plot(t, -ts["ram_contact_force"], "-", color="C3", label="-(contact force on the ram)")
+    a2.plot(t, ts["applied_force"], "k--", lw=1, label="F_app")
+    a2.set_ylabel("force [kn d]")
+    a2.legend(fontsize=8)
+    window = summary.get("averaged_time")
+    for ax in (a1, a2):
+        ax.set_xlabel("time [\u03c4]")
+        ax.grid(alpha=0.3)
+        if window:
+            ax.axvspan(window[0], window[1], color="0.9", zorder=0)
+    fig.suptitle(f"channel: force balance {summary.get('force_balance', math.nan):.3f}, "
+                 f"steady {summary.get('steady')}", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
 
 
 def consolidation_plot(ts: dict, summary: dict, path) -> Path:

@@ -488,7 +488,7 @@ class ChannelSimulation:
         self._cut()
 
     def _fill(self, small_number_share):
-        """Random addition of spheres shrunk so that, grown, they fill the box at the packing fraction."""
+        """Random addition of shrunk spheres that, grown, fill the box at the packing fraction."""
         from pastex.scenes.extrusion import random_fill
 
         c, p = self.case.channel, self.case.paste
@@ -560,8 +560,8 @@ class ChannelSimulation:
             eng.commands(["delete_atoms group pastex_gone compress no",
                           "group pastex_gone delete"])
         self.fill_fraction = float(keep_volume[n_keep - 1] / free) if n_keep else 0.0
-        self.wall_volume_fraction = float(vol[wall].sum() / (c.length * c.wall_thickness
-                                                              * c.depth))
+        wall_volume = c.length * c.wall_thickness * c.depth
+        self.wall_volume_fraction = float(vol[wall].sum() / wall_volume)
         eng.commands(["group pastex_paste type 1 2", f"group pastex_walls type {_WALL}",
                       f"group pastex_ram type {_RAM}"])
         self.n_ram = int(ram.sum())
@@ -580,7 +580,7 @@ class ChannelSimulation:
 
     def _production(self, per_row, snap):
         """Force field, integrators, the ram's force, the computes."""
-        case, c, eng, p = self.case, self.case.channel, self.eng, self.case.paste
+        case, eng, p = self.case, self.eng, self.case.paste
         big = max(p.diameters)
         eng.set_force_field(_contact(case), case.lubrication.as_model(),
                             {1: p.diameters[0], 2: p.diameters[1], _WALL: big, _RAM: big},
@@ -622,7 +622,7 @@ class ChannelSimulation:
         from lammps import LMP_STYLE_ATOM, LMP_TYPE_ARRAY
 
         c = self.case.channel
-        a = self.eng.atoms("x", "v", "radius", "type")
+        a = self.eng.atoms("x", "v", "radius", "type", "id")
         paste = np.isin(a["type"], _PASTE)
         n = len(a["type"])
         sa = np.array(self.eng.lmp.numpy.extract_fix("pastex_saavg", LMP_STYLE_ATOM,
@@ -635,7 +635,28 @@ class ChannelSimulation:
         window = (rel >= self.window[0]) & (rel < self.window[1])
         for prof in profiles_all:
             prof.add(iy, window, ix, vol, v[:, 0], sa)
-        return x, v, a
+        self._count_recycled(a["id"][paste], rel)
+
+    def _count_recycled(self, ids, rel):
+        """Count the paste that passed the ram since the last snapshot.
+
+        In the ram's frame a sphere that passes the ram backwards through
+        the clearance crosses its front face: its distance ahead of the ram,
+        taken modulo L, jumps from the first quarter of the length to the
+        last. Counted net (a forward jump counts -1); a snapshot interval
+        moves a sphere far less than L/2 relative to the ram.
+        """
+        order = np.argsort(ids)
+        ids, rel = ids[order], rel[order]
+        if self._prev_ids is not None and len(self._prev_ids):
+            k = np.clip(np.searchsorted(self._prev_ids, ids), 0, len(self._prev_ids) - 1)
+            known = self._prev_ids[k] == ids
+            before, now = self._prev_rel[k[known]], rel[known]
+            quarter = 0.25 * self.case.channel.length
+            back = (before < quarter) & (now > self.case.channel.length - quarter)
+            ahead = (before > self.case.channel.length - quarter) & (now < quarter)
+            self.recycled += int(back.sum()) - int(ahead.sum())
+        self._prev_ids, self._prev_rel = ids, rel
 
     def _row_values(self):
         from lammps import LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR
@@ -679,6 +700,7 @@ class ChannelSimulation:
         self.ram_offset = 0.0
         self.ram_offset = c.ram_thickness - self.ram_front()
         front0 = self.ram_front()
+        self.recycled, self._prev_ids, self._prev_rel = 0, None, None
         avg_start = int(math.floor(case.run.average_from * rows_n))
         mean = _Profiles(self.ny, self.nx)
         self.watchdog = watchdog = self._watchdog()
@@ -692,7 +714,7 @@ class ChannelSimulation:
                 with watchdog.guard(done, done * plan.dt):
                     self.eng.run(snap)
                 done += snap
-                x, v, a = self._snapshot(targets)
+                self._snapshot(targets)
             watchdog.check_engine(done, done * plan.dt)
             wall_f, ram_f, ram_v, flux = self._row_values()
             fields = _Profiles._fields(row_prof.y, row_prof.snapshots, self.cell_volume_y)
@@ -704,6 +726,7 @@ class ChannelSimulation:
                 "solid_flow_rate": flux / c.length,
                 "window_volume_fraction": float(np.mean(fields["volume_fraction"][inside])),
                 "paste_particles": self._count_paste(),
+                "recycled_particles": self.recycled,
             })
             prog.update(k + 1, f"ram velocity {ram_v:.3g}")
         prog.close()
@@ -763,6 +786,10 @@ class ChannelSimulation:
         q, q_err = block_mean(col["solid_flow_rate"], _BLOCKS)
         area = 2.0 * c.length * c.depth
         n = len(win)
+        # the paste's momentum rho Q L changes at the rate the net force sets:
+        # F_app = F_wall + d(rho Q L)/dt (the ram's own momentum is in its contact force)
+        accel = (float(np.polyfit(col["time"], col["solid_flow_rate"], 1)[0]) * plan.density
+                 * c.length if n > 2 else math.nan)
         ok_v, d_v, se_v = drift_against_noise(col["ram_velocity"], DRIFT_TOLERANCE, _BLOCKS)
         ok_f, d_f, se_f = drift_against_noise(col["wall_force"], DRIFT_TOLERANCE, _BLOCKS)
         steady = n >= WINDOW_SAMPLES and ok_v and ok_f
@@ -797,6 +824,8 @@ class ChannelSimulation:
             "wall_shear_stress": wall_f / area,
             "wall_shear_stress_expected": case.drive.force / area,
             "force_balance": wall_f / case.drive.force,
+            "paste_momentum_rate": accel,
+            "force_balance_with_inertia": (wall_f + accel) / case.drive.force,
             "axial_stress_gradient": slope,
             "wall_shear_stress_from_gradient": -0.5 * c.width * slope,
             **measures,
@@ -807,6 +836,7 @@ class ChannelSimulation:
             "profile_window": list(self.window),
             "paste_particles_initial": n_paste0,
             "paste_particles_final": rows[-1]["paste_particles"],
+            "recycled_particles": self.recycled,
             "wall_particles": self.n_wall, "ram_particles": self.n_ram,
             "averaged_time": [win[0]["time"], win[-1]["time"]], "averaged_samples": n,
             "steady": bool(steady), "steady_detail": detail,
