@@ -129,14 +129,14 @@ def test_profile_measures_of_a_symmetric_profile():
 
 @pytest.mark.parametrize("table, fragment", [
     ({"channel": {"length": -40.0}}, "channel.length = -40.0 is out of range"),
-    ({"channel": {"clearance": 5.0}}, "channel.clearance = 5 is too big"),
+    ({"channel": {"clearance": 6.0}}, "channel.clearance = 6 is too big"),
     ({"channel": {"height": 10.0, "wall_thickness": 3.0}}, "channel.height = 10"),
     ({"channel": {"profile_window": [0.6, 0.2]}}, "channel.profile_window"),
     ({"drive": {"force": 0.0}}, "drive.force = 0.0 is out of range"),
     ({"paste": {"fill_fraction": 0.63}}, "paste.fill_fraction"),
     ({"channel": {"colour": 1}}, "unknown key channel.colour"),
 ])
-def test_bad_input_is_exit_2_naming_the_key(tmp_path, capsys, table, fragment):
+def test_bad_input_is_exit_2_naming_the_key(tmp_path, capsys, no_simulation, table, fragment):
     lines = ['scene = "channel"']
     for name, keys in table.items():
         lines.append(f"[{name}]")

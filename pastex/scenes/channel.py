@@ -796,7 +796,20 @@ class ChannelSimulation:
         detail = (f"window too short ({n} rows, need {WINDOW_SAMPLES})" if n < WINDOW_SAMPLES
                   else f"ram velocity {d_v:+.3f} +- {se_v:.3f}, wall force {d_f:+.3f} +- "
                        f"{se_f:.3f} (relative change between halves +- standard error)")
+        inside = np.abs(y) < 0.5 * c.width
+        # the largest shear rate of the mean profile, and the Stokes number it gives
+        y_in, u_in = y[inside], f["velocity_x"][inside]
+        ok = np.isfinite(u_in)
+        rate = (float(np.max(np.abs(np.gradient(u_in[ok], y_in[ok])))) if ok.sum() > 2
+                else math.nan)
+        d = min(case.paste.diameters)
+        st = plan.density * rate * d * d / case.lubrication.viscosity
         warnings = list(plan.warnings)
+        if st > case.time.stokes_max * 1.5:
+            warnings.append(f"the measured wall shear rate {rate:.3g} gives St = {st:.3g}, above "
+                            f"time.stokes_max = {case.time.stokes_max:g} (the mass was chosen "
+                            f"for the estimate {characteristic_rate(case):.3g}): set "
+                            f"run.rate_estimate = {rate:.3g} for an overdamped run")
         if not steady:
             warnings.append(f"not steady over the averaging window ({detail}): lengthen "
                             "run.duration (or run.strain) or raise run.average_from")
@@ -806,7 +819,6 @@ class ChannelSimulation:
         sel = (xs >= self.window[0]) & (xs < self.window[1]) & np.isfinite(xf["axial_stress"])
         slope = float(np.polyfit(xs[sel], xf["axial_stress"][sel], 1)[0]) if sel.sum() > 2 \
             else math.nan
-        inside = np.abs(y) < 0.5 * c.width
         out = {
             "scene": "channel", "title": case.title,
             "length": c.length, "height": c.height, "width": c.width, "depth": c.depth,
@@ -842,15 +854,13 @@ class ChannelSimulation:
             "steady": bool(steady), "steady_detail": detail,
             "time_step": plan.dt, "density": plan.density,
             "stokes_number": plan.stokes_number,
+            "wall_shear_rate": rate, "stokes_number_measured": st,
             "characteristic_rate_estimate": characteristic_rate(case),
             "steps": int(steps), "n_particles": int(self.eng.natoms),
             "lubrication_model": case.lubrication.model,
             "h_min": case.lubrication.h_min, "h_max": case.lubrication.h_max,
             "warnings": warnings,
         }
-        if measures["centreline_velocity"] > 0:
-            out["wall_shear_rate_estimate"] = measures["centreline_velocity"] / out["band_width"] \
-                if out["band_width"] > 0 else math.nan
         return out
 
 

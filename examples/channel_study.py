@@ -1,0 +1,182 @@
+"""Channel validation study (seed chapter 5): realisations x applied forces.
+
+Runs ``seeds`` realisations of the channel at each applied ram force and
+checks the seed's chapter-5 statements with numbers:
+
+* the velocity profiles collapse when scaled by their centreline velocity
+  (rms spread of u/u_c between the forces, over the rms of u/u_c);
+* the sheared band width does not change with the pressure drop (its
+  least-squares slope against Delta P over the run scatter);
+* the volume fraction is lower near the walls than at the centre;
+* the pressure drop against flow rate relation (the exponent of
+  Q ~ Delta P^n: 1 in the viscous regime, seed fig. 5.2a).
+
+Usage::
+
+    python examples/channel_study.py --out runs/channel_study            # 3 seeds x 3 forces
+    python examples/channel_study.py --out /tmp/cs --quick               # one small run each
+
+The study is long (each run of the default case is minutes on one core):
+``tests/validation/test_channel_study.py`` runs it behind ``-m validation``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: the study's channel: frictionless paste, lubrication at h_min 0.01 d_ij
+BASE = {
+    "scene": "channel",
+    "channel": {"length": 40.0, "height": 16.0, "depth": 4.0, "wall_thickness": 3.0,
+                "clearance": 2.0},
+    "contact": {"friction": 0.0},
+    "lubrication": {"h_min": 0.02, "h_max": 0.1},
+    "run": {"duration": 300.0, "samples": 40, "compaction_steps": 8000},
+}
+FORCES = (150.0, 300.0, 600.0)
+SEEDS = (1, 2, 3)
+#: a check of the script only: one short, small run per force
+QUICK = {
+    "channel": {"length": 20.0, "height": 12.0, "depth": 3.0, "wall_thickness": 2.0,
+                "clearance": 1.5},
+    "lubrication": {"h_min": 0.05, "h_max": 0.2},
+    "run": {"duration": 40.0, "samples": 16, "compaction_steps": 3000},
+}
+
+
+def merged(base: dict, extra: dict) -> dict:
+    """``base`` with the tables of ``extra`` merged in (a new dict)."""
+    out = json.loads(json.dumps(base))
+    for key, value in extra.items():
+        if isinstance(value, dict):
+            out.setdefault(key, {}).update(value)
+        else:
+            out[key] = value
+    return out
+
+
+def run_study(out_dir, forces=FORCES, seeds=SEEDS, base=BASE, quiet=True) -> list[dict]:
+    """Run every (force, seed) case; the list of records (summary, profile, wall time)."""
+    import pastex
+
+    out_dir = Path(out_dir)
+    records = []
+    for force in forces:
+        for seed in seeds:
+            case = merged(base, {"seed": seed, "drive": {"force": force}})
+            run_dir = out_dir / f"F{force:g}_seed{seed}"
+            t0 = time.perf_counter()
+            summary = pastex.run(case, run_dir, overwrite=True, quiet=quiet)
+            prof = np.genfromtxt(run_dir / "profiles.csv", delimiter=",", names=True)
+            records.append({"force": force, "seed": seed, "summary": summary,
+                            "distance": prof["distance_from_wall"], "y": prof["y"],
+                            "velocity": prof["velocity_x"], "phi": prof["volume_fraction"],
+                            "wall_time_s": time.perf_counter() - t0})
+    return records
+
+
+def analyse(records: list[dict]) -> dict:
+    """The chapter-5 figures of a study (see the module docstring).
+
+    Returns
+    -------
+    dict
+        ``by_force`` (per force: pressure drop, flow rate, band width, phi at the
+        wall and centre, each mean and standard error over the seeds, and the
+        wall time), ``profile_collapse_rms`` [-], ``band_width_slope`` [d per
+        unit Delta P] with its standard error and ``band_width_change`` (the
+        fitted change over the Delta P range, in d, and over its error),
+        ``phi_lower_at_walls`` (every run), ``flow_exponent`` n of
+        Q ~ Delta P^n.
+    """
+    forces = sorted({r["force"] for r in records})
+
+    def stats(values):
+        v = np.asarray(values, float)
+        v = v[np.isfinite(v)]
+        if v.size == 0:
+            return math.nan, math.nan
+        return float(v.mean()), (float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1
+                                 else math.nan)
+
+    by_force, scaled = {}, {}
+    for f in forces:
+        rs = [r for r in records if r["force"] == f]
+        s = [r["summary"] for r in rs]
+        entry = {"pressure_drop": s[0]["pressure_drop"], "runs": len(rs)}
+        for key in ("solid_flow_rate", "band_width", "wall_volume_fraction",
+                    "centre_volume_fraction", "centreline_velocity", "force_balance",
+                    "volume_fraction"):
+            entry[key], entry[f"{key}_stderr"] = stats([x[key] for x in s])
+        entry["wall_time_s"] = float(np.mean([r["wall_time_s"] for r in rs]))
+        by_force[f] = entry
+        inside = rs[0]["distance"] > 0
+        scaled[f] = np.nanmean([r["velocity"][inside] / r["summary"]["centreline_velocity"]
+                                for r in rs], axis=0)
+    stack = np.array([scaled[f] for f in forces])
+    collapse = float(np.sqrt(np.nanmean((stack - np.nanmean(stack, axis=0)) ** 2))
+                     / np.sqrt(np.nanmean(stack ** 2)))
+    # band width against Delta P, every run a point
+    dp = np.array([r["summary"]["pressure_drop"] for r in records])
+    bw = np.array([r["summary"]["band_width"] for r in records])
+    ok = np.isfinite(bw)
+    slope, slope_err, change, change_err = math.nan, math.nan, math.nan, math.nan
+    if ok.sum() > 2 and np.ptp(dp[ok]) > 0:
+        coef, cov = np.polyfit(dp[ok], bw[ok], 1, cov=True)
+        slope, slope_err = float(coef[0]), float(math.sqrt(cov[0, 0]))
+        change, change_err = slope * np.ptp(dp[ok]), slope_err * np.ptp(dp[ok])
+    q = np.array([by_force[f]["solid_flow_rate"] for f in forces])
+    p = np.array([by_force[f]["pressure_drop"] for f in forces])
+    good = q > 0
+    exponent = (float(np.polyfit(np.log(p[good]), np.log(q[good]), 1)[0]) if good.sum() > 1
+                else math.nan)
+    return {"by_force": by_force, "profile_collapse_rms": collapse,
+            "band_width_slope": slope, "band_width_slope_stderr": slope_err,
+            "band_width_change": change, "band_width_change_stderr": change_err,
+            "phi_lower_at_walls": bool(all(r["summary"]["wall_volume_fraction"]
+                                           < r["summary"]["centre_volume_fraction"]
+                                           for r in records)),
+            "flow_exponent": exponent}
+
+
+def report(result: dict) -> str:
+    """A plain-text table of :func:`analyse`'s result."""
+    lines = ["F_app  dP      Q            band width [d]   phi wall   phi centre  balance  "
+             "wall time [s]"]
+    for f, e in result["by_force"].items():
+        lines.append(f"{f:<6g} {e['pressure_drop']:<7.3g} {e['solid_flow_rate']:<12.4g} "
+                     f"{e['band_width']:.2f} +- {e['band_width_stderr']:.2f}      "
+                     f"{e['wall_volume_fraction']:.3f}      {e['centre_volume_fraction']:.3f}"
+                     f"       {e['force_balance']:.3f}    {e['wall_time_s']:.0f}")
+    lines += [f"profile collapse (rms spread of u/u_c over rms u/u_c): "
+              f"{result['profile_collapse_rms']:.3f}",
+              f"band width change over the dP range: {result['band_width_change']:.2f} +- "
+              f"{result['band_width_change_stderr']:.2f} d",
+              f"phi lower at the walls in every run: {result['phi_lower_at_walls']}",
+              f"Q ~ dP^n, n = {result['flow_exponent']:.3f}"]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, help="directory for the runs")
+    parser.add_argument("--quick", action="store_true",
+                        help="one small, short run per force (checks the script only)")
+    args = parser.parse_args(argv)
+    base = merged(BASE, QUICK) if args.quick else BASE
+    seeds = SEEDS[:1] if args.quick else SEEDS
+    forces = FORCES[:2] if args.quick else FORCES
+    result = analyse(run_study(args.out, forces, seeds, base))
+    print(report(result))
+    Path(args.out, "study.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
