@@ -30,14 +30,17 @@ from pathlib import Path
 
 import numpy as np
 
-#: the study's channel: frictionless paste, lubrication at h_min 0.01 d_ij
+#: the study's channel: frictionless paste, lubrication at h_min 0.05 d_ij (as the CI
+#: test), the particle mass chosen for St <= 0.1 at a wall shear rate of 0.1 (the
+#: largest force's, about): overdamped, ~700k steps of ~1900 spheres per run
 BASE = {
     "scene": "channel",
     "channel": {"length": 40.0, "height": 16.0, "depth": 4.0, "wall_thickness": 3.0,
                 "clearance": 2.0},
     "contact": {"friction": 0.0},
-    "lubrication": {"h_min": 0.02, "h_max": 0.1},
-    "run": {"duration": 300.0, "samples": 40, "compaction_steps": 8000},
+    "lubrication": {"h_min": 0.05, "h_max": 0.2},
+    "run": {"duration": 300.0, "samples": 40, "compaction_steps": 8000,
+            "rate_estimate": 0.1},
 }
 FORCES = (150.0, 300.0, 600.0)
 SEEDS = (1, 2, 3)
@@ -46,7 +49,8 @@ QUICK = {
     "channel": {"length": 20.0, "height": 12.0, "depth": 3.0, "wall_thickness": 2.0,
                 "clearance": 1.5},
     "lubrication": {"h_min": 0.05, "h_max": 0.2},
-    "run": {"duration": 40.0, "samples": 16, "compaction_steps": 3000},
+    "run": {"duration": 40.0, "samples": 16, "compaction_steps": 3000,
+            "rate_estimate": 0.00125},
 }
 
 

@@ -72,6 +72,22 @@ def test_ram_force_is_carried_by_the_walls(runs):
                                                        abs=tol * s["wall_shear_stress_expected"])
 
 
+def test_shear_stress_profile_and_axial_stress_gradient_agree(runs):
+    """Two local measures of the wall stress in the profile window.
+
+    Across y, sigma_xy(y) from the per-atom stresses is linear, -tau_w y/(W/2);
+    along x, the axial stress -sigma_xx falls by 2 tau_w / W per unit length.
+    Both are local to the window (the dense paste ahead of the ram), so they
+    may exceed the length-averaged tau_w of the wall forces (the loose zone
+    behind the ram carries less): measured 0.98 and 1.03 against 0.81 at
+    F = 100, 2.67 and 2.93 against 2.46 at F = 300 (pair stresses only)."""
+    for force in FORCES:
+        _, s = runs[force]
+        local = s["wall_shear_stress_from_profile"]
+        assert local == pytest.approx(s["wall_shear_stress_from_gradient"], rel=0.2)
+        assert 0.9 * s["wall_shear_stress"] < local < 1.5 * s["wall_shear_stress"]
+
+
 def test_velocity_profile_is_symmetric_with_bands_at_the_walls(runs):
     for force in FORCES:
         run_dir, s = runs[force]

@@ -819,6 +819,12 @@ class ChannelSimulation:
         sel = (xs >= self.window[0]) & (xs < self.window[1]) & np.isfinite(xf["axial_stress"])
         slope = float(np.polyfit(xs[sel], xf["axial_stress"][sel], 1)[0]) if sel.sum() > 2 \
             else math.nan
+        # sigma_xy(y) is linear across the channel, -tau_w y / (W/2), if the
+        # walls carry the pressure drop (seed section 5.3.2's momentum balance)
+        sxy = f["shear_stress"][inside]
+        fine = np.isfinite(sxy)
+        tau_profile = (-0.5 * c.width * float(np.polyfit(y[inside][fine], sxy[fine], 1)[0])
+                       if fine.sum() > 2 else math.nan)
         out = {
             "scene": "channel", "title": case.title,
             "length": c.length, "height": c.height, "width": c.width, "depth": c.depth,
@@ -840,6 +846,7 @@ class ChannelSimulation:
             "force_balance_with_inertia": (wall_f + accel) / case.drive.force,
             "axial_stress_gradient": slope,
             "wall_shear_stress_from_gradient": -0.5 * c.width * slope,
+            "wall_shear_stress_from_profile": tau_profile,
             **measures,
             "band_fraction": c.band_fraction,
             "volume_fraction": float(np.mean(f["volume_fraction"][inside])),
