@@ -10,7 +10,7 @@ import pytest
 import pastex
 from pastex.case import deprecations, to_dict
 from pastex.cli import main
-from pastex.scenes import case_files_markdown
+from pastex.scenes import SCENES, case_files_markdown
 from pastex.scenes.rheometer import random_close_packing
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -190,7 +190,8 @@ def test_the_reference_states_the_refused_ranges():
     doc = case_files_markdown()
     assert "| `fill_fraction` | - | `0.5` | (0, 0.64) |" in doc
     assert "| `volume_fraction` | - | `0.55` | (0, phi_rcp) |" in doc
-    assert "#### `[particles]`" not in doc and doc.count("#### `[paste]`") == 3
+    # every scene names its particles [paste]
+    assert "#### `[particles]`" not in doc and doc.count("#### `[paste]`") == len(SCENES)
     assert "`particles` is `paste`" in doc and "`shear.average_from` is `run.average_from`" in doc
     assert "dump_interval` |" not in doc
 
