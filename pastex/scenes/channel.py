@@ -669,15 +669,19 @@ class ChannelSimulation:
 
         case, p = self.case, self.case.paste
         mean_d = 0.5 * (p.diameters[0] + p.diameters[1])
-        speed = characteristic_rate(case) * 0.25 * case.channel.width
+        # the plug's speed at the estimated wall rate across the whole width: the
+        # estimate may be far off (docs/channel.md), the bound is 100 x this speed
+        speed = characteristic_rate(case) * case.channel.width
         fixes = {"kinetic": "lower drive.force", "overlap": "lower drive.force",
                  "lost": "lower drive.force"}
         half = 0.5 * case.channel.height
 
         def escaped(x, previous):
-            # paste inside a wall slab deeper than its own diameter has gone through it
-            return {"wall": np.abs(x[:, 1]) > 0.5 * case.channel.width + 0.5 * (
-                half - 0.5 * case.channel.width) + max(p.diameters)}
+            # the wall slab straddles the periodic y boundary: a sphere that went
+            # through it reappears at the other face, its y changed by about H
+            # (a sphere moves far less than H/2 across the channel between two checks)
+            jump = np.abs(x[:, 1] - previous[:, 1])
+            return {"wall": np.isfinite(jump) & (jump > half)}
 
         return Watchdog("channel", self.plan.dt, mean_d, speed,
                         overlap_bound=case.watchdog.max_overlap, fixes=fixes, escaped=escaped,
