@@ -37,10 +37,14 @@ def run(args) -> int:
         keys = [k for k in ("relative_viscosity", "contact_shear_fraction", "stress_ratio",
                             "particle_pressure", "die_velocity", "barrel_velocity",
                             "pressure_drop_total", "pressure_drop_entry", "ram_pressure",
+                            "solid_flow_rate", "centreline_velocity", "band_width",
+                            "force_balance",
                             "stokes_number", "steady", "steps", "wall_time_s") if k in summary]
         print("  ".join(f"{k} = {summary[k]:.4g}" if isinstance(summary[k], float)
                         else f"{k} = {summary[k]}" for k in keys))
         fields = ", profiles.csv, fields/ (pastex plot draws them)"
+        profiles = ", profiles.csv, profiles_x.csv (pastex plot draws them)"
         print(f"wrote {out}/summary.json, timeseries.csv"
-              + (fields if "die_velocity" in summary else ""))
+              + (fields if "die_velocity" in summary else
+                 profiles if summary.get("scene") == "channel" else ""))
     return 0
