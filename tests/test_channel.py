@@ -102,6 +102,23 @@ def test_velocity_profile_is_symmetric_with_bands_at_the_walls(runs):
         assert 0 < s["band_width"] < 0.5 * s["width"]
 
 
+def test_scaled_profiles_collapse_and_the_band_keeps_its_width(runs):
+    """Seed section 5.3.2: u/u_c does not depend on the pressure drop, nor does the
+    band width (measured: rms difference 0.039 of u/u_c, bands 2.36 and 2.30 d)."""
+    scaled = []
+    for force in FORCES:
+        run_dir, s = runs[force]
+        prof = np.genfromtxt(run_dir / "profiles.csv", delimiter=",", names=True)
+        inside = prof["distance_from_wall"] > 0
+        scaled.append(prof["velocity_x"][inside] / s["centreline_velocity"])
+    assert np.sqrt(np.mean((scaled[0] - scaled[1]) ** 2)) < 0.1
+    (_, low), (_, high) = runs[FORCES[0]], runs[FORCES[1]]
+    assert high["band_width"] == pytest.approx(low["band_width"], abs=0.5)
+    # and the volume fraction is lower next to the walls than at the centre
+    for s in (low, high):
+        assert s["wall_volume_fraction"] < s["centre_volume_fraction"] - 0.05
+
+
 def test_paste_is_conserved_and_recycles_past_the_ram(runs):
     for force in FORCES:
         run_dir, s = runs[force]
