@@ -65,8 +65,9 @@ _PASTE, _WALL, _RAM = (1, 2), 3, 4
 _RANDOM_FILL = 0.22
 #: relative viscosity assumed for the a priori wall shear-rate estimate
 _ETA_R_GUESS = 1000.0
-#: particle-steps per second of the full model on one core (benchmarks/RESULTS.md)
-_SPEED_ESTIMATE = 2.0e6
+#: particle-steps per second on one core, measured on the channel (1.1e6 with 2261
+#: spheres, h_min 0.05, per-atom stresses every 10 steps; docs/channel.md)
+_SPEED_ESTIMATE = 1.1e6
 #: blocks of the window statistics, and the relative drift accepted whatever the noise
 _BLOCKS, DRIFT_TOLERANCE = 8, 0.10
 WINDOW_SAMPLES = 2 * _BLOCKS
@@ -388,7 +389,8 @@ def profile_measures(y, distance, phi, ux, fraction: float, cell: float) -> dict
     b = np.array([hi_u[np.isclose(hi_d, c)][0] for c in common]) if common.size else np.zeros(0)
     ok = np.isfinite(a) & np.isfinite(b)
     asym = (float(np.max(np.abs(a[ok] - b[ok])) / u_c) if ok.any() and u_c > 0 else math.nan)
-    near = inside & (distance < 2.0)
+    # slabs wholly inside the channel (a slab across a wall face is partly wall)
+    near = (distance >= 0.5 * cell - 1e-9) & (distance < 2.0 + 0.5 * cell)
     core = np.abs(y) < max(2.0, 0.5 * cell + 1e-9)
     return {"centreline_velocity": u_c,
             "band_width_lower": widths[0], "band_width_upper": widths[1],
