@@ -69,6 +69,7 @@ BASES = {
     "extrusion": {"scene": "extrusion"},
     "coupled die": {"scene": "extrusion", "coupling": {"enabled": True}},
     "column": {"scene": "column"},
+    "channel": {"scene": "channel"},
 }
 
 
