@@ -56,6 +56,8 @@ KINDS = {
     "stress": ((-1, 1, -2), "Pa"),
     "stiffness": ((0, 1, -2), "N/m"),
     "viscosity": ((-1, 1, -1), "Pa s"),
+    "mass_rate": ((0, 1, -1), "kg/s"),
+    "stress_gradient": ((-2, 1, -2), "Pa/m"),
 }
 _KIND_OF = {dims: kind for kind, (dims, _) in KINDS.items()}
 
@@ -480,6 +482,19 @@ SUMMARY_KINDS = {
     "permeability_effective": "area", "viscosity": "viscosity", "contact_time": "time",
     "damping_time": "time", "interface_compression": "length", "c_v": "diffusivity",
     "consolidation_time": "time", "settlement_final": "length",
+    # channel
+    "length": "length", "height": "length", "width": "length", "clearance": "length",
+    "applied_force": "force", "pressure_drop": "stress", "ram_velocity_stderr": "velocity",
+    "ram_travel": "length", "solid_flow_rate": "volume_rate",
+    "solid_flow_rate_stderr": "volume_rate", "mass_flow_rate": "mass_rate",
+    "mean_velocity": "velocity", "wall_force": "force", "wall_force_stderr": "force",
+    "ram_contact_force": "force", "ram_contact_force_stderr": "force",
+    "wall_shear_stress": "stress", "wall_shear_stress_expected": "stress",
+    "paste_momentum_rate": "force", "axial_stress_gradient": "stress_gradient",
+    "wall_shear_stress_from_gradient": "stress", "wall_shear_stress_from_profile": "stress",
+    "centreline_velocity": "velocity", "band_width_lower": "length",
+    "band_width_upper": "length", "band_width": "length", "wall_shear_rate": "rate",
+    "profile_window": "length",
 }
 for _measure in ("pressure", "axial_stress", "particle_pressure", "pore_pressure"):
     for _where in ("barrel", "entry", "die", "total"):
@@ -493,6 +508,10 @@ DIMENSIONLESS = (
     "averaged_strain", "averaged_samples", "n_particles", "steps", "h_min", "h_max",
     "overlap_over_h_min", "wall_time_s", "production_wall_time_s", "paste_particle_steps",
     "checkpoints", "contacts_per_particle", "frictional_contact_share",
+    "force_balance", "force_balance_with_inertia", "velocity_asymmetry",
+    "wall_volume_fraction", "centre_volume_fraction", "band_fraction", "fill_fraction",
+    "wall_packing_fraction", "paste_particles_initial", "paste_particles_final",
+    "recycled_particles", "wall_particles", "ram_particles", "stokes_number_measured",
     "barrel_volume_fraction", "die_volume_fraction", "static_zone_cells",
     "mean_volume_fraction", "extrudate_volume_fraction", "coupling_interval", "coupling_steps",
     "pressure_cells", "fluid_balance_error_max_relative", "pressure_solver_time_s",

@@ -191,3 +191,16 @@ def test_advise_gives_the_cost(capsys):
     assert advice["scene"] == "channel"
     assert advice["steps"] > 0 and advice["particles_estimate"] > 1000
     assert advice["pressure_drop"] > 0
+
+
+def test_every_summary_number_has_a_dimension(runs):
+    """With [units] each number is converted or listed as the same in both
+    systems (pastex.units): none may be of unknown dimension."""
+    from pastex.units import kind_of
+
+    _, s = runs[FORCES[0]]
+    unknown = [k for k, v in s.items()
+               if not isinstance(v, (str, bool)) and k != "warnings" and kind_of(k) is None]
+    assert unknown == []
+    assert kind_of("axial_stress_gradient") == "stress_gradient"
+    assert kind_of("mass_flow_rate") == "mass_rate"
