@@ -54,6 +54,17 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
+    from pastex.engine.lmp import launched_ranks
+
+    ranks = launched_ranks()
+    if ranks > 1:
+        # every rank decides alike, from the launcher's environment, before
+        # any of them writes a file or starts LAMMPS (a rank that went on
+        # alone would hang in the others' absence)
+        print(f"pastex {args.command}: error: pastex runs as one process (this was launched "
+              f"on {ranks} MPI ranks): run it without mpirun; for many runs at once use "
+              "pastex sweep (local processes or a Dask cluster)", file=sys.stderr)
+        return 2
     previous = _terminate_as_interrupt()
     stop_watching = _stop_lammps_on_signals() if previous is not None else None
     try:

@@ -21,7 +21,7 @@ import numpy as np
 from pastex.engine.forcefield import (COHESION_PAIR_STYLE, PLUGIN_KINDS, PLUGIN_PAIR_STYLE,
                                       ContactModel, LubricationModel, pair_commands)
 from pastex.engine.lmp import new_lammps
-from pastex.errors import LammpsUnstable, RunFailed
+from pastex.errors import InputError, LammpsUnstable, RunFailed
 
 # LAMMPS pressure vector order: pxx, pyy, pzz, pxy, pxz, pyz
 _VOIGT = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
@@ -88,6 +88,15 @@ class ParticleEngine:
 
     def __init__(self, log=None, screen=False):
         self.lmp = new_lammps(log=log, screen=screen)
+        ranks = int(self.lmp.extract_setting("world_size"))
+        if ranks > 1:
+            # the scenes read and write per-atom data through local arrays:
+            # on several ranks each would see only its own atoms and the
+            # ranks would part ways (and hang) at the first collective call
+            self.lmp.close()
+            raise InputError(f"pastex scenes run on one MPI rank (this run has {ranks}): run "
+                             "them without mpirun; for many runs at once use pastex sweep "
+                             "(local processes or a Dask cluster)")
         #: held while the instance is closed or told to stop from another thread
         self._lock = threading.Lock()
         _LIVE.add(self)

@@ -60,6 +60,23 @@ def lammps_module():
     return lammps
 
 
+#: variables an MPI launcher sets to the number of ranks (MPICH/Hydra, PMIx, Open MPI)
+RANK_COUNT_VARIABLES = ("PMI_SIZE", "PMIX_SIZE", "OMPI_COMM_WORLD_SIZE")
+
+
+def launched_ranks() -> int:
+    """The number of MPI ranks this process was launched with (1 without a launcher).
+
+    Read from the launcher's environment, before MPI or LAMMPS start, so that
+    every rank takes the same decision without a collective call.
+    """
+    for var in RANK_COUNT_VARIABLES:
+        value = os.environ.get(var, "")
+        if value.strip().isdigit():
+            return max(1, int(value))
+    return 1
+
+
 def new_lammps(log: str | os.PathLike | None = None, screen: bool = False,
                comm=None):
     """Create a LAMMPS instance.
