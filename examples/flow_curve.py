@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from pastex.migration import mean_band
+from pastex.output import json_ready, write_json
 
 #: volume fractions: continuous (0.50) and, by the seed's text, discontinuous (0.56)
 PHIS = (0.50, 0.56)
@@ -288,15 +289,6 @@ def headline(result: dict) -> dict:
     return line
 
 
-def _strict(value):
-    """``value`` with every non-finite float (a point not run yet) as None: strict JSON."""
-    if isinstance(value, dict):
-        return {k: _strict(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_strict(v) for v in value]
-    return None if isinstance(value, float) and not math.isfinite(value) else value
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, default=Path("runs/flow_curve"))
@@ -310,11 +302,11 @@ def main(argv=None) -> int:
         run_all(plan(args.phis, args.seeds), args.out, args.workers)
     result = aggregate(args.out, args.phis, args.seeds)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "flow_curve.json").write_text(json.dumps(_strict(result), indent=1) + "\n")
+    write_json(args.out / "flow_curve.json", result)
     print(f"chart: {plot(args.out, result)}", flush=True)
     if args.table:
         print(markdown_table(result))
-    print(json.dumps(_strict(headline(result)), allow_nan=False))
+    print(json.dumps(json_ready(headline(result)), allow_nan=False))
     return 0
 
 

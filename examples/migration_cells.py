@@ -14,28 +14,18 @@ study's own runs, if they are in ``--study``. The last line is JSON.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import sys
 from pathlib import Path
 
+import migration_study as study  # beside this script (sys.path[0] when run)
 from pastex.migration import mean_band, run_metrics
+from pastex.output import json_ready
 from pastex.study import run_missing
 
-HERE = Path(__file__).resolve().parent
 MEASURES = ("first_minus_billet", "last_minus_billet", "startup_minus_billet",
             "billet_change", "force_rise", "ram_pressure", "migration_number",
             "cavitated_share", "wall_time_s")
-
-
-def _study():
-    name = "migration_study"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, HERE / f"{name}.py")
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod
-        spec.loader.exec_module(mod)
-    return sys.modules[name]
 
 
 def main(argv=None) -> int:
@@ -48,7 +38,6 @@ def main(argv=None) -> int:
     ap.add_argument("--study", type=Path, default=Path("runs/migration_study"))
     ap.add_argument("--workers", type=int, default=1)
     args = ap.parse_args(argv)
-    study = _study()
     if args.paste not in study.PASTES:
         ap.error(f"--paste {args.paste!r}: one of {', '.join(study.PASTES)}")
     runs = {}
@@ -70,7 +59,7 @@ def main(argv=None) -> int:
         result[key] = {"cells": list(a), "study": list(b),
                        "per_seed": [round(m[key], 4) for m in fine]}
         print(f"| {key} | {a[0]:.4g} +- {a[1]:.2g} | {b[0]:.4g} +- {b[1]:.2g} |")
-    print(json.dumps(result).replace("NaN", "null"))
+    print(json.dumps(json_ready(result), allow_nan=False))
     return 0
 
 

@@ -146,19 +146,14 @@ def plan(pastes, seeds, parts=PARTS) -> list[dict]:
 
 
 def _comparable(case: dict) -> dict:
-    """A run's full case as compared for reuse: title and the [output] section
-    aside (what a run writes besides its results, LAMMPS's log and dumps, does
-    not change the physics, so a changed output default keeps old runs
-    reusable), and an uncoupled run without the [coupling] keys only the
-    pressure solve reads."""
-    from pastex.case import to_dict
+    """A run's full case as compared for reuse: :func:`pastex.sweep.comparable_case`
+    (read through the current schema, title and [output] aside), and an
+    uncoupled run without the [coupling] keys only the pressure solve reads."""
     from pastex.coupling.section import SOLVE_ONLY_KEYS
-    from pastex.scenes import load_case
+    from pastex.sweep import comparable_case
 
-    full = json.loads(json.dumps(to_dict(load_case(data=case)[1])))
-    full.pop("title", None)
-    full.pop("output", None)
-    if not full["coupling"]["enabled"]:
+    full = comparable_case(case)
+    if full is not None and not full["coupling"]["enabled"]:
         for key in SOLVE_ONLY_KEYS:
             full["coupling"].pop(key, None)
     return full

@@ -267,19 +267,22 @@ def _alive(tag: list[str]) -> bool:
     return len(tag) < 2 or _start_time(pid) in (None, tag[1])
 
 
+def json_ready(value):
+    """``value`` for strict JSON: NaN/inf become None, numpy scalars Python numbers."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: json_ready(x) for k, x in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(x) for x in value]
+    if hasattr(value, "item"):  # numpy scalar
+        return json_ready(value.item())
+    return value
+
+
 def write_json(path, data: dict) -> None:
     """Write ``data`` as indented JSON (NaN/inf become null)."""
-    def clean(v):
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [clean(x) for x in v]
-        if hasattr(v, "item"):  # numpy scalar
-            return clean(v.item())
-        return v
-    Path(path).write_text(json.dumps(clean(data), indent=2, allow_nan=False) + "\n")
+    Path(path).write_text(json.dumps(json_ready(data), indent=2, allow_nan=False) + "\n")
 
 
 def write_csv(path, rows: list[dict]) -> None:

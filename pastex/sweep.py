@@ -658,7 +658,7 @@ class SweepResult:
     csv_paths: list = None
 
 
-def _comparable_case(data: dict) -> dict | None:
+def comparable_case(data: dict) -> dict | None:
     """A point's case as compared for reuse: read through the current schema
     (so a key added since with its default, such as ``[watchdog]``, is no
     difference), title and ``[output]`` aside (what a run writes besides its
@@ -678,8 +678,8 @@ def _comparable_case(data: dict) -> dict | None:
 def _same_case(stored: dict, wanted: dict) -> bool:
     if json.loads(json.dumps(stored)) == json.loads(json.dumps(wanted)):
         return True
-    old = _comparable_case(stored)
-    return old is not None and old == _comparable_case(wanted)
+    old = comparable_case(stored)
+    return old is not None and old == comparable_case(wanted)
 
 
 def _hms(seconds: float) -> str:
