@@ -138,12 +138,10 @@ def _run(case, out, *, overwrite, quiet, out_key, resume=False):
     With ``resume`` the run continues from the latest checkpoint of ``out``
     (``docs/checkpoint.md``); without one it starts afresh (and says so).
     """
+    from pastex import parallel
     from pastex.case import to_dict
-    from pastex.checkpoint import Checkpoints, warn
-    from pastex.output import RunDirectory, is_failed_run
-    from pastex.watchdog import WatchdogTripped
-
     from pastex.scenes.limits import preflight
+    from pastex.watchdog import WatchdogTripped
 
     mod, case = _scene_and_case(case)
     preflight(mod, case)    # what advise refuses (sizes, counters) is refused before a run
@@ -151,23 +149,18 @@ def _run(case, out, *, overwrite, quiet, out_key, resume=False):
     case_dict = to_dict(case)
     resumes = getattr(mod, "CHECKPOINTS", False)
     output = getattr(case, "output", None)
-    ckpt = Checkpoints(target, case_dict, every=getattr(output, "checkpoint_every", 0),
-                       minutes=getattr(output, "checkpoint_minutes", 0.0), resume=resume)
-    if resume:
-        if ckpt.resume_from is None:
-            if target.is_dir() and any(target.iterdir()) and not is_failed_run(target):
-                raise InputError(f"--resume: {out_key} {str(target)!r} holds a finished run "
-                                 "and no checkpoint: nothing to resume")
-            warn(f"--resume: no checkpoint of {str(target)!r}: starting afresh")
-        ckpt.check_case(resumes)
-    elif ckpt.latest() is not None:
-        if not overwrite:
-            raise InputError(f"{out_key} {str(target)!r} has a checkpoint of an unfinished run "
-                             f"(step {ckpt.step_of(ckpt.latest())}, in {str(ckpt.store)!r}): "
-                             "pass --resume to continue it or --overwrite to start afresh")
-        ckpt.clear()
-    directory = RunDirectory(target, overwrite=overwrite or ckpt.resume_from is not None,
-                             key=out_key)
+    if parallel.size() > 1:
+        if resume:
+            raise InputError("--resume runs on one MPI rank: resume without mpirun (a "
+                             "checkpoint holds every particle, whatever the ranks that wrote it)")
+        started = parallel.root_decides(_start, target, case_dict, output, overwrite,
+                                        out_key, resumes)
+        if not parallel.is_root():
+            return _follow(mod, case, case_dict, output, resumes)
+        ckpt, directory = started
+    else:
+        ckpt, directory = _start(target, case_dict, output, overwrite, out_key, resumes,
+                                 resume)
     try:
         with directory as tmp:
             ckpt.work = tmp
@@ -193,6 +186,56 @@ def _run(case, out, *, overwrite, quiet, out_key, resume=False):
         raise RunFailed(f"{exc} (LAMMPS's log of the run: {directory.failed_log})") from exc
     ckpt.clear()    # finished: its checkpoints are of no more use
     return summary
+
+
+def _start(target, case_dict, output, overwrite, out_key, resumes, resume=False):
+    """The checks on ``target`` and its checkpoints before a run; (checkpoints, directory)."""
+    from pastex.checkpoint import Checkpoints, warn
+    from pastex.output import RunDirectory, is_failed_run
+
+    ckpt = Checkpoints(target, case_dict, every=getattr(output, "checkpoint_every", 0),
+                       minutes=getattr(output, "checkpoint_minutes", 0.0), resume=resume)
+    if resume:
+        if ckpt.resume_from is None:
+            if target.is_dir() and any(target.iterdir()) and not is_failed_run(target):
+                raise InputError(f"--resume: {out_key} {str(target)!r} holds a finished run "
+                                 "and no checkpoint: nothing to resume")
+            warn(f"--resume: no checkpoint of {str(target)!r}: starting afresh")
+        ckpt.check_case(resumes)
+    elif ckpt.latest() is not None:
+        if not overwrite:
+            raise InputError(f"{out_key} {str(target)!r} has a checkpoint of an unfinished run "
+                             f"(step {ckpt.step_of(ckpt.latest())}, in {str(ckpt.store)!r}): "
+                             "pass --resume to continue it or --overwrite to start afresh")
+        ckpt.clear()
+    directory = RunDirectory(target, overwrite=overwrite or ckpt.resume_from is not None,
+                             key=out_key)
+    return ckpt, directory
+
+
+def _follow(mod, case, case_dict, output, resumes):
+    """A run on an MPI rank other than 0: the same steps, its files in a scratch directory.
+
+    Every rank runs the scene alike (:mod:`pastex.parallel`); rank 0 writes the
+    run's directory, the others write theirs where it is removed at the end.
+    """
+    import contextlib
+    import io
+    import tempfile
+
+    from pastex import parallel
+    from pastex.checkpoint import Checkpoints
+
+    with tempfile.TemporaryDirectory(prefix=f"pastex-rank{parallel.rank()}-") as scratch, \
+            contextlib.redirect_stderr(io.StringIO()):    # rank 0 warns for all
+        work = Path(scratch) / "run"
+        work.mkdir()
+        if not resumes:
+            return mod.run(case, work, quiet=True)
+        ckpt = Checkpoints(work, case_dict, every=getattr(output, "checkpoint_every", 0),
+                           minutes=getattr(output, "checkpoint_minutes", 0.0))
+        ckpt.work = work
+        return mod.run(case, work, quiet=True, checkpoints=ckpt)
 
 
 def with_deprecations(case, summary: dict, out_dir) -> None:

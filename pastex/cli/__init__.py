@@ -54,24 +54,33 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
-    from pastex.engine.lmp import launched_ranks
+    from pastex import parallel
 
-    ranks = launched_ranks()
-    if ranks > 1:
-        # every rank decides alike, from the launcher's environment, before
-        # any of them writes a file or starts LAMMPS (a rank that went on
-        # alone would hang in the others' absence)
-        print(f"pastex {args.command}: error: pastex runs as one process (this was launched "
-              f"on {ranks} MPI ranks): run it without mpirun; for many runs at once use "
-              "pastex sweep (local processes or a Dask cluster)", file=sys.stderr)
+    if parallel.size() > 1 and args.command != "run":
+        # every rank decides alike, before any of them writes a file
+        if parallel.is_root():
+            print(f"pastex {args.command}: error: only pastex run runs on several MPI ranks "
+                  f"(this was launched on {parallel.size()}): run {args.command} without "
+                  "mpirun; for many runs at once use pastex sweep (local processes or a Dask "
+                  "cluster)", file=sys.stderr)
         return 2
     previous = _terminate_as_interrupt()
     stop_watching = _stop_lammps_on_signals() if previous is not None else None
     try:
         return int(args._run(args) or 0)
     except PastexError as exc:
-        print(f"pastex {args.command}: error: {exc}", file=sys.stderr)
+        if parallel.is_root():     # every rank meets the same error: one says it
+            print(f"pastex {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except Exception:
+        if parallel.size() > 1:
+            # a failure of one rank alone would leave the others waiting in
+            # LAMMPS for ever: say what it was, then end every rank
+            import traceback
+
+            traceback.print_exc()
+            parallel.world().Abort(3)
+        raise
     except KeyboardInterrupt:
         from pastex.checkpoint import interrupted_note
 

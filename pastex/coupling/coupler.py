@@ -367,9 +367,7 @@ class PoreCoupler:
                "corrector": (None if self.corrector is None
                              else _picklable(self.corrector.__dict__, skip=("solver",)))}
         if not self.passive:
-            a = self.engine.atoms("id")
-            f = self.engine.lmp.numpy.fix_external_get_force(FIX_ID)
-            out["force"] = (a["id"].copy(), np.array(f[:len(a["id"])]))
+            out["force"] = self.engine.external_force(FIX_ID)
         return out
 
     def restore(self, saved: dict) -> None:
@@ -381,13 +379,7 @@ class PoreCoupler:
         self._atom_cache = None
         if not self.passive:
             ids, force = saved["force"]
-            a = self.engine.atoms("id")
-            order = np.argsort(ids)
-            k = np.clip(np.searchsorted(ids[order], a["id"]), 0, len(ids) - 1)
-            known = ids[order][k] == a["id"]
-            f = self.engine.lmp.numpy.fix_external_get_force(FIX_ID)
-            f[:] = 0.0
-            f[:len(a["id"])][known] = force[order][k[known]]
+            self.engine.set_external_force(FIX_ID, ids, force)
 
     # ------------------------------------------------------------ geometry
     def _tables(self):
@@ -514,16 +506,13 @@ class PoreCoupler:
         return {"mask": sel, "id": last["id"], "x": a["x"][sel], "volume": last["volume"]}
 
     def _zero_forces(self):
-        f = self.engine.lmp.numpy.fix_external_get_force(FIX_ID)
-        f[:] = 0.0
+        self.engine.set_external_force(FIX_ID, None, None)
 
     def _set_forces(self, a, weights):
         """F_i = -V_i sum_c w_ic grad p_c / phi_c into the fix external array; returns F (N, 2)."""
         force = weights.gather(self._grad_over_phi)
         force *= -a["volume"][:, None]
-        f = self.engine.lmp.numpy.fix_external_get_force(FIX_ID)
-        f[:] = 0.0
-        f[a["mask"], :2] = force
+        self.engine.set_external_force(FIX_ID, a["id"], force)
         return force
 
     # ------------------------------------------------------------ one step

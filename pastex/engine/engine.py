@@ -21,7 +21,7 @@ import numpy as np
 from pastex.engine.forcefield import (COHESION_PAIR_STYLE, PLUGIN_KINDS, PLUGIN_PAIR_STYLE,
                                       ContactModel, LubricationModel, pair_commands)
 from pastex.engine.lmp import new_lammps
-from pastex.errors import InputError, LammpsUnstable, RunFailed
+from pastex.errors import LammpsUnstable, RunFailed
 
 # LAMMPS pressure vector order: pxx, pyy, pzz, pxy, pxz, pyz
 _VOIGT = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
@@ -87,16 +87,12 @@ class ParticleEngine:
     """
 
     def __init__(self, log=None, screen=False):
-        self.lmp = new_lammps(log=log, screen=screen)
-        ranks = int(self.lmp.extract_setting("world_size"))
-        if ranks > 1:
-            # the scenes read and write per-atom data through local arrays:
-            # on several ranks each would see only its own atoms and the
-            # ranks would part ways (and hang) at the first collective call
-            self.lmp.close()
-            raise InputError(f"pastex scenes run on one MPI rank (this run has {ranks}): run "
-                             "them without mpirun; for many runs at once use pastex sweep "
-                             "(local processes or a Dask cluster)")
+        from pastex import parallel
+
+        #: the MPI communicator of a run on several ranks (None on one)
+        self.comm = parallel.world()
+        self.nprocs = 1 if self.comm is None else self.comm.Get_size()
+        self.lmp = new_lammps(log=log, screen=screen, comm=self.comm)
         #: held while the instance is closed or told to stop from another thread
         self._lock = threading.Lock()
         _LIVE.add(self)
@@ -251,13 +247,84 @@ class ParticleEngine:
         return float(np.prod(hi - lo))
 
     def atoms(self, *names: str) -> dict[str, np.ndarray]:
-        """Copies of per-atom arrays (``x``, ``v``, ``omega``, ``radius``, ``type``, ``id``...)."""
+        """Copies of per-atom arrays (``x``, ``v``, ``omega``, ``radius``, ``type``, ``id``...).
+
+        On one rank in LAMMPS's local order; on several, every rank's atoms
+        on every rank, in ascending ID (:mod:`pastex.parallel`). Arrays of
+        one call, and of calls with no run between them, are in one order.
+        """
         n = self.lmp.extract_setting("nlocal")
         out = {}
         for name in names:
             arr = self.lmp.numpy.extract_atom(name)
             out[name] = np.array(arr[:n], copy=True)
-        return out
+        if self.comm is None:
+            return out
+        return self._gathered(out)
+
+    def _gathered(self, local: dict) -> dict:
+        from pastex.parallel import gather_rows
+
+        n = self.lmp.extract_setting("nlocal")
+        ids = np.array(self.lmp.numpy.extract_atom("id")[:n], copy=True)
+        out = gather_rows(self.comm, ids, {k: v for k, v in local.items() if k != "id"})
+        return {k: out[k] for k in local} if "id" in local else \
+            {k: out[k] for k in local if k != "id"}
+
+    def fix_atoms(self, fix_id: str) -> np.ndarray:
+        """A fix's per-atom array (rows in the order of :meth:`atoms`), a copy."""
+        from lammps import LMP_STYLE_ATOM, LMP_TYPE_ARRAY
+
+        n = self.lmp.extract_setting("nlocal")
+        arr = self.lmp.numpy.extract_fix(fix_id, LMP_STYLE_ATOM, LMP_TYPE_ARRAY)
+        local = np.array(arr[:n], copy=True)
+        if self.comm is None:
+            return local
+        return self._gathered({"rows": local})["rows"]
+
+    def _local_rows(self, ids):
+        """(rows of this rank's atoms, rows of ``ids``) for the atoms both hold."""
+        from pastex.parallel import rows_for
+
+        n = self.lmp.extract_setting("nlocal")
+        return rows_for(np.asarray(self.lmp.numpy.extract_atom("id")[:n]), ids)
+
+    def set_atoms(self, name: str, ids, values) -> None:
+        """Write ``values`` into the per-atom array ``name`` of the atoms ``ids``.
+
+        Each rank writes the atoms it owns; atoms not in ``ids`` keep theirs.
+        """
+        mine, rows = self._local_rows(ids)
+        arr = self.lmp.numpy.extract_atom(name)
+        arr[mine] = np.asarray(values)[rows]
+
+    def set_external_force(self, fix_id: str, ids, force) -> None:
+        """The ``fix external pf/array`` force of the atoms ``ids`` [force], zero elsewhere.
+
+        ``force`` has one row per ID and 1-3 columns (x, y, z; missing ones 0).
+        """
+        f = self.lmp.numpy.fix_external_get_force(fix_id)
+        f[:] = 0.0
+        if ids is None or len(ids) == 0:
+            return
+        force = np.asarray(force)
+        mine, rows = self._local_rows(ids)
+        f[mine, :force.shape[1]] = force[rows]
+
+    def external_force(self, fix_id: str):
+        """(ids, force (n, 3)) of the ``fix external pf/array`` array, every rank's atoms."""
+        n = self.lmp.extract_setting("nlocal")
+        f = np.array(self.lmp.numpy.fix_external_get_force(fix_id)[:n], copy=True)
+        a = {"id": np.array(self.lmp.numpy.extract_atom("id")[:n], copy=True), "f": f}
+        if self.comm is not None:
+            a = self._gathered(a)
+        return a["id"], a["f"]
+
+    def sum_over_ranks(self, value: float) -> float:
+        """A per-rank count or sum (a pair style's contact counters) over every rank."""
+        if self.comm is None:
+            return value
+        return self.comm.allreduce(value)
 
     def max_overlap(self) -> float:
         """Largest particle overlap [length] (0 if none); orthogonal periodic boxes."""

@@ -507,10 +507,7 @@ class ChannelSimulation:
         return pos, full, shrink
 
     def _set_radii(self, radii_by_id):
-        lmp = self.eng.lmp
-        nloc = lmp.extract_setting("nlocal")
-        ids = lmp.numpy.extract_atom("id")[:nloc]
-        lmp.numpy.extract_atom("radius")[:nloc] = radii_by_id[ids - 1]
+        self.eng.set_atoms("radius", np.arange(1, len(radii_by_id) + 1), radii_by_id)
 
     def _compact(self, full, shrink):
         """Grow the spheres to full size with damped frictionless contacts (no lubrication)."""
@@ -621,14 +618,10 @@ class ChannelSimulation:
         return float(self.eng.lmp.extract_variable("pastex_ram_x")) + self.ram_offset
 
     def _snapshot(self, profiles_all):
-        from lammps import LMP_STYLE_ATOM, LMP_TYPE_ARRAY
-
         c = self.case.channel
         a = self.eng.atoms("x", "v", "radius", "type", "id")
         paste = np.isin(a["type"], _PASTE)
-        n = len(a["type"])
-        sa = np.array(self.eng.lmp.numpy.extract_fix("pastex_saavg", LMP_STYLE_ATOM,
-                                                     LMP_TYPE_ARRAY)[:n])[paste]
+        sa = self.eng.fix_atoms("pastex_saavg")[paste]
         x, v = a["x"][paste], a["v"][paste]
         vol = 4.0 / 3.0 * math.pi * a["radius"][paste] ** 3
         rel = np.mod(x[:, 0] - self.ram_front(), c.length)

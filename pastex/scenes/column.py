@@ -203,11 +203,8 @@ class ColumnSimulation:
         n = len(allpos)
         eng.lmp.create_atoms(n, list(range(1, n + 1)), [int(t) for t in types],
                              np.ravel(allpos).tolist())
-        radius = eng.lmp.numpy.extract_atom("radius")
-        nloc = eng.lmp.extract_setting("nlocal")
-        ids = eng.lmp.numpy.extract_atom("id")[:nloc]
         rad = np.concatenate([np.full(len(base) + len(piston), rw), 0.5 * diam])
-        radius[:nloc] = rad[ids - 1]
+        eng.set_atoms("radius", np.arange(1, n + 1), rad)
         eng.commands([f"set group all density {p.density:.17g}",
                       "group pastex_paste type 1 2", f"group pastex_base type {_BASE}",
                       f"group pastex_piston type {_PISTON}",
@@ -524,15 +521,19 @@ def terzaghi_comparison(rows, height, permeability, modulus, viscosity, load) ->
     exact = np.array([terzaghi_degree(x) for x in grid])
     t50_s, t90_s = (float(np.interp(v, exact, grid)) for v in (0.5, 0.9))
     t50, t90 = crossing(0.5, u), crossing(0.9, u)
-    late = tv > 0.01
+
+    def largest_after(tv_min, deviation):
+        """Largest deviation after T_v = tv_min; NaN if the run ends before."""
+        late = tv > tv_min
+        return float(deviation[late].max()) if np.any(late) else math.nan
+
     return {"c_v": c_v, "consolidation_time": height ** 2 / c_v,
             "T50": t50, "T50_series": t50_s, "T50_error": t50 / t50_s - 1.0,
             "T90": t90, "T90_series": t90_s, "T90_error": t90 / t90_s - 1.0,
-            "settlement_error_max": float(np.abs(u - u_exact)[late].max()),
-            "pore_pressure_deviation_max": float(np.abs(p_mid - p_exact)[late].max() / load),
-            "pore_pressure_deviation_after_0.1": float(
-                np.abs(p_mid - p_exact)[tv > 0.1].max() / load) if np.any(tv > 0.1)
-            else math.nan,
+            "settlement_error_max": largest_after(0.01, np.abs(u - u_exact)),
+            "pore_pressure_deviation_max": largest_after(0.01, np.abs(p_mid - p_exact) / load),
+            "pore_pressure_deviation_after_0.1": largest_after(0.1,
+                                                               np.abs(p_mid - p_exact) / load),
             "time_factor_end": float(tv[-1]),
             "settlement_final": float(final),
             "settlement_normalisation": "measured final" if reached else "drained E_oed"}

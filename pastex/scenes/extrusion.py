@@ -562,9 +562,8 @@ class ExtrusionRun:
             # create_atoms numbers new atoms from the largest ID present (removed
             # extrudate leaves gaps: IDs are kept so that the coupler can follow
             # each particle over a coupling interval)
-            nlocal = self.eng.lmp.extract_setting("nlocal")
-            present = self.eng.lmp.numpy.extract_atom("id")[:nlocal]
-            self.next_id = int(present.max()) + 1 if nlocal else 1
+            present = self.eng.atoms("id")["id"]
+            self.next_id = int(present.max()) + 1 if len(present) else 1
         first, last = self.next_id, self.next_id + n - 1
         self.next_id += n
         if bulk:
@@ -583,11 +582,7 @@ class ExtrusionRun:
         ``diam`` [d] (found by ID: atoms are re-sorted between runs) and the
         mass of the run's density."""
         last = first + len(diam) - 1
-        nlocal = self.eng.lmp.extract_setting("nlocal")
-        ids = self.eng.lmp.numpy.extract_atom("id")[:nlocal]
-        radius = self.eng.lmp.numpy.extract_atom("radius")[:nlocal]
-        new = (ids >= first) & (ids <= last)
-        radius[new] = 0.5 * diam[ids[new] - first]
+        self.eng.set_atoms("radius", np.arange(first, last + 1), 0.5 * diam)
         # mass from the radius just set
         self.eng.command(f"set atom {first}*{last} density {self.plan.density:.17g}")
 
@@ -655,8 +650,10 @@ class ExtrusionRun:
                                                * g.depth + die_vol)
         self._compact()
         self._regions()
-        eng.commands(["delete_atoms group pastex_plug compress yes", "group pastex_plug delete"])
-        self.next_id = eng.natoms + 1
+        # IDs kept (compress no): LAMMPS renumbers a compressed system rank by
+        # rank, so the same run on 1 and on N ranks would name its atoms apart
+        eng.commands(["delete_atoms group pastex_plug compress no", "group pastex_plug delete"])
+        self.next_id = int(eng.atoms("id")["id"].max()) + 1
         self.particle_volume_initial = self._particle_volume()
         eng.commands(["velocity all set 0 0 0", "set group all omega 0 0 0",
                       "reset_timestep 0"])
@@ -955,11 +952,7 @@ class ExtrusionRun:
 
     def _stress_atom(self, mask):
         """Per-atom pair stress averaged over the last sub-interval [pressure x volume]."""
-        from lammps import LMP_STYLE_ATOM, LMP_TYPE_ARRAY
-
-        arr = self.eng.lmp.numpy.extract_fix("pastex_saavg", LMP_STYLE_ATOM, LMP_TYPE_ARRAY)
-        n = self.eng.lmp.extract_setting("nlocal")
-        return np.array(arr[:n])[mask][:, :4]
+        return self.eng.fix_atoms("pastex_saavg")[mask][:, :4]
 
     def _remove_extrudate(self) -> int:
         """Remove the paste that has left: past ``x_remove``, or level with the
@@ -1028,11 +1021,7 @@ class ExtrusionRun:
         """Per-atom hydrodynamic stress (xx, yy, zz) [pressure x volume]."""
         if not self.has_hydro:
             return np.zeros((int(mask.sum()), 3))
-        from lammps import LMP_STYLE_ATOM, LMP_TYPE_ARRAY
-
-        arr = self.eng.lmp.numpy.extract_fix("pastex_saavg", LMP_STYLE_ATOM, LMP_TYPE_ARRAY)
-        n = self.eng.lmp.extract_setting("nlocal")
-        return np.array(arr[:n])[mask][:, 4:7]
+        return self.eng.fix_atoms("pastex_saavg")[mask][:, 4:7]
 
     def _band_mean(self, f, region):
         vals = f[region]

@@ -394,8 +394,9 @@ def _contact_counts(eng) -> dict:
     """Contacts per particle, and the share of them pressed beyond the critical
     load (frictional), at the last force evaluation (pair style contact/clm/pastex)."""
     n = max(eng.natoms, 1)
-    frictional = float(eng.lmp.extract_pair("nhistory"))
-    touching = float(eng.lmp.extract_pair("ncontact"))
+    # per-rank counts of the pair style
+    frictional = eng.sum_over_ranks(float(eng.lmp.extract_pair("nhistory")))
+    touching = eng.sum_over_ranks(float(eng.lmp.extract_pair("ncontact")))
     return {"contacts_per_particle": 2.0 * touching / n,
             "frictional_contact_share": frictional / touching if touching else math.nan}
 

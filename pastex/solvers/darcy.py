@@ -50,6 +50,7 @@ import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
 from pastex.errors import InputError, PressureDiverged, RunFailed
+from pastex.parallel import agree
 from pastex.solvers.fipy_mesh import to_fipy_mesh
 from pastex.solvers.permeability import ConstantPermeability, KozenyCarman
 
@@ -986,7 +987,8 @@ class DarcySolver:
         # Rebuild once the extra iterations a stale preconditioner has cost
         # exceed what building a new one costs (within 2x of the optimum).
         pc["extra"] += max(iterations[0] - pc["fresh_its"], 0) * pc["t_it"]
-        pc["stale"] = pc["extra"] > pc["setup_time"]
+        # timed: on several MPI ranks rank 0's choice holds for all (pastex.parallel)
+        pc["stale"] = agree(pc["extra"] > pc["setup_time"])
         return p
 
     def _build_preconditioner(self, matrix, method):

@@ -11,9 +11,12 @@ a file, so the FiPy mesh is built from the arrays directly with
 from dataclasses import dataclass
 
 import numpy as np
-from fipy.meshes.mesh2D import Mesh2D
 
 from pastex.errors import InputError
+from pastex.parallel import import_fipy_serial
+
+import_fipy_serial()
+from fipy.meshes.mesh2D import Mesh2D  # noqa: E402 (FiPy serial on each rank)
 
 __all__ = ["FipyMesh", "to_fipy_mesh"]
 
