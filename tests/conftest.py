@@ -14,9 +14,9 @@ def run_python():
 
     The mpich wheel's ``mpirun`` (next to the interpreter) is preferred; the
     test is skipped when there is none. A non-zero exit fails the test with
-    the end of stderr.
+    the end of stderr (``returncode`` names another expected exit code).
     """
-    def run(args, nprocs=1, timeout=300):
+    def run(args, nprocs=1, timeout=300, returncode=0, env=None):
         cmd = [sys.executable, *map(str, args)]
         if nprocs > 1:
             mpirun = Path(sys.prefix) / "bin" / "mpirun"
@@ -24,8 +24,9 @@ def run_python():
             if mpirun is None:
                 pytest.skip("no mpirun (install the mpich package)")
             cmd = [mpirun, "-np", str(nprocs), *cmd]
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
-        assert proc.returncode == 0, proc.stderr[-3000:]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False,
+                              env=env)
+        assert proc.returncode == returncode, proc.stderr[-3000:]
         return proc
     return run
 

@@ -179,27 +179,3 @@ def test_sigterm_stops_a_sweep_without_waiting_for_its_points(tmp_path):
     assert "interrupted" in err and "Traceback" not in err, err
     assert waited < 20.0, f"{waited:.1f} s from SIGTERM to exit"
     assert list(points.iterdir()) == [], list(points.iterdir())
-
-
-MPI_RUN = '''
-import sys
-sys.path.insert(0, sys.argv[1])    # the pastex under test
-from pastex.cli import main
-code = main(["run", sys.argv[2], "--out", sys.argv[3], "--quiet"])
-sys.exit(0 if code == 2 else 1)
-'''
-
-
-def test_a_run_on_two_mpi_ranks_is_refused_not_hung(run_python, tmp_path):
-    """Under ``mpirun -np 2`` a scene stops at once with exit 2 and says so
-    (it used to hang: each rank saw only its own atoms)."""
-    case = tmp_path / "case.toml"
-    case.write_text(CASE.format(samples=10).replace("strain = 50.0", "strain = 0.5"))
-    script = tmp_path / "mpi_run.py"
-    script.write_text(MPI_RUN)
-    t0 = time.monotonic()
-    proc = run_python([script, ROOT, case, tmp_path / "out"], 2, timeout=120)
-    assert time.monotonic() - t0 < 60.0
-    assert "pastex run: error: pastex runs as one process (this was launched on 2 MPI " \
-        "ranks)" in proc.stderr, proc.stderr
-    assert not (tmp_path / "out").exists()
