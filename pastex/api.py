@@ -150,13 +150,13 @@ def _run(case, out, *, overwrite, quiet, out_key, resume=False):
     resumes = getattr(mod, "CHECKPOINTS", False)
     output = getattr(case, "output", None)
     if parallel.size() > 1:
-        if resume:
-            raise InputError("--resume runs on one MPI rank: resume without mpirun (a "
-                             "checkpoint holds every particle, whatever the ranks that wrote it)")
         started = parallel.root_decides(_start, target, case_dict, output, overwrite,
-                                        out_key, resumes)
+                                        out_key, resumes, resume)
+        # a checkpoint holds every particle, whatever the ranks that wrote it:
+        # every rank reads its Python state (LAMMPS's restart file rank 0 alone)
+        resume_from = parallel.agree(started[0].resume_from if started else None)
         if not parallel.is_root():
-            return _follow(mod, case, case_dict, output, resumes)
+            return _follow(mod, case, case_dict, output, resumes, resume_from)
         ckpt, directory = started
     else:
         ckpt, directory = _start(target, case_dict, output, overwrite, out_key, resumes,
@@ -213,11 +213,14 @@ def _start(target, case_dict, output, overwrite, out_key, resumes, resume=False)
     return ckpt, directory
 
 
-def _follow(mod, case, case_dict, output, resumes):
+def _follow(mod, case, case_dict, output, resumes, resume_from=None):
     """A run on an MPI rank other than 0: the same steps, its files in a scratch directory.
 
     Every rank runs the scene alike (:mod:`pastex.parallel`); rank 0 writes the
     run's directory, the others write theirs where it is removed at the end.
+    A resumed run reads the Python state of rank 0's checkpoint ``resume_from``
+    (read only; rank 0 removes it only after writing the next one, which
+    needs every rank past the restart).
     """
     import contextlib
     import io
@@ -235,6 +238,7 @@ def _follow(mod, case, case_dict, output, resumes):
         ckpt = Checkpoints(work, case_dict, every=getattr(output, "checkpoint_every", 0),
                            minutes=getattr(output, "checkpoint_minutes", 0.0))
         ckpt.work = work
+        ckpt.resume_from = resume_from
         return mod.run(case, work, quiet=True, checkpoints=ckpt)
 
 

@@ -12,12 +12,16 @@ LAMMPS splits the particles between the ranks; the Python side is replicated
   runs drift apart slowly; 1% is ten times their difference);
 * the column and channel scenes run and keep their balances;
 * rank 0 alone writes the run's files, and the others leave no scratch;
-* commands other than ``run`` and ``run --resume`` refuse several ranks with
-  exit 2 and one message.
+* a two-rank run killed inside a checkpoint write resumes on two ranks from
+  the checkpoint before, with the rows written before it unchanged;
+* commands other than ``run`` refuse several ranks with exit 2 and one
+  message.
 """
 
+import csv
 import json
 import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -134,8 +138,8 @@ def test_column_and_channel_on_two_ranks(run_python, tmp_path):
 @pytest.mark.parametrize("argv, says", [
     (["bb", "fit", "{tmp}/nothing.csv"],
      "pastex bb: error: only pastex run runs on several MPI ranks (this was launched on 2)"),
-    (["run", "{tmp}/case.toml", "--out", "{tmp}/out", "--resume"],
-     "pastex run: error: --resume runs on one MPI rank"),
+    (["plot", "{tmp}/out"],
+     "pastex plot: error: only pastex run runs on several MPI ranks (this was launched on 2)"),
 ])
 def test_what_cannot_run_on_two_ranks_says_so_once(run_python, tmp_path, argv, says):
     (tmp_path / "case.toml").write_text(RHEOMETER)
@@ -143,3 +147,45 @@ def test_what_cannot_run_on_two_ranks_says_so_once(run_python, tmp_path, argv, s
     proc = run_python(["-m", "pastex", *argv], 2, timeout=120, returncode=2, env=_env(tmp_path))
     assert proc.stderr.count(says) == 1, proc.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_a_two_rank_run_killed_in_a_checkpoint_write_resumes_on_two_ranks(run_python,
+                                                                          tmp_path):
+    sys.path.insert(0, str(ROOT))
+    from pastex.checkpoint import DIE_ENV, PREFIX, Checkpoints, store_path
+    from tests.test_checkpoint import write_case
+
+    case = write_case(tmp_path / "die.toml", every=2)
+    reference = _pastex_run(run_python, tmp_path, case, "reference", 2)
+    out = tmp_path / "killed"
+    mpirun = Path(sys.prefix) / "bin" / "mpirun"
+    cmd = [str(mpirun), "-np", "2", sys.executable, "-m", "pastex", "run", str(case),
+           "--out", str(out), "--quiet"]
+    # killed inside its second checkpoint write: the first stays the latest
+    killed = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
+                            env={**_env(tmp_path), DIE_ENV: "2"})
+    assert killed.returncode != 0
+    assert not (out / "summary.json").exists()
+    store = store_path(out)
+    kept = [p for p in store.iterdir() if p.name.startswith(PREFIX)]
+    assert len(kept) == 1, list(store.iterdir())
+    step = Checkpoints.step_of(kept[0])
+    assert 0 < step < reference["steps"]
+    resumed = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=300,
+                             env=_env(tmp_path))
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["checkpoints"]["resumed_from_step"] == step
+    assert summary["steps"] == reference["steps"]
+    assert not store.exists()       # finished: its checkpoints are gone
+
+    def rows(path):
+        with open(path) as fh:
+            return [{k: v for k, v in r.items() if not k.endswith("_time_s")}
+                    for r in csv.DictReader(fh)]
+
+    before, after = rows(tmp_path / "reference" / "timeseries.csv"), rows(out / "timeseries.csv")
+    assert len(after) == len(before) == 8
+    # the two intervals before the checkpoint: the same run on the same two ranks
+    assert after[:2] == before[:2]
+    assert [r["time"] for r in after] == [r["time"] for r in before]

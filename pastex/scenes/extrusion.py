@@ -495,6 +495,8 @@ _PASTE_TYPES = (1, 2)
 _WALL, _RAM = 3, 4
 #: steps of the grown billet settling at rest after the growth
 _SETTLE_STEPS = 5000
+#: steps between load-balance checks on several MPI ranks
+_BALANCE_EVERY = 1000
 
 
 class ExtrusionRun:
@@ -701,6 +703,22 @@ class ExtrusionRun:
                 f"fix pastex_move pastex_ram move linear {case.drive.ram_velocity:.17g} 0 0",
                 "compute pastex_ramf pastex_ram reduce sum fx",
             ])
+        if eng.nprocs > 1:
+            eng.command(self._balance_command())
+
+    def _balance_command(self) -> str:
+        """Dynamic load balance on several MPI ranks (``fix balance``).
+
+        The paste fills the barrel and the die land unevenly along x (and the
+        ram drive empties the barrel as it goes), so equal sub-domains hold
+        unequal work. The cuts between sub-domains are shifted at the start
+        of every run and every ``_BALANCE_EVERY`` steps after, when the
+        imbalance exceeds 5%; the work of an atom is weighted by its
+        neighbour count (the frozen wall spheres have few pairs and are not
+        integrated).
+        """
+        return (f"fix pastex_balance all balance {_BALANCE_EVERY} 1.05 shift xyz 10 1.05 "
+                "weight neigh 1.0")
 
     # -- checkpoints ------------------------------------------------------------
     #: the run's attributes a checkpoint keeps (set by the setup and the loop)
