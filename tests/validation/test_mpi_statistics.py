@@ -14,9 +14,6 @@ exactly. Measured 2026-12-23: docs/validation.md, MPI.
 import csv
 import json
 import os
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -42,24 +39,16 @@ def window_mean_and_error(path: Path, column: str, blocks: int = 4):
     return float(w.mean()), float(means.std(ddof=1) / np.sqrt(blocks))
 
 
-def demo(out: Path, nprocs: int) -> dict:
+def demo(run_python, out: Path, nprocs: int) -> dict:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
-    cmd = [sys.executable, "-m", "pastex", "run", "--out", str(out), "--quiet"]
-    if nprocs > 1:
-        mpirun = Path(sys.prefix) / "bin" / "mpirun"
-        mpirun = str(mpirun) if mpirun.exists() else shutil.which("mpirun")
-        if mpirun is None:
-            pytest.skip("no mpirun (install the mpich package)")
-        cmd = [mpirun, "-np", str(nprocs), *cmd]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    run_python(["-m", "pastex", "run", "--out", out, "--quiet"], nprocs, timeout=1800, env=env)
     return json.loads((out / "summary.json").read_text())
 
 
-def test_demo_on_two_ranks_is_a_sample_of_the_one_rank_flow(tmp_path):
-    one = demo(tmp_path / "one", 1)
-    two = demo(tmp_path / "two", 2)
+def test_demo_on_two_ranks_is_a_sample_of_the_one_rank_flow(run_python, tmp_path):
+    one = demo(run_python, tmp_path / "one", 1)
+    two = demo(run_python, tmp_path / "two", 2)
     for key in EXACT:
         if key in one:
             assert two[key] == one[key], key
