@@ -190,11 +190,10 @@ def _run(case, out, *, overwrite, quiet, out_key, resume=False):
 
 def _start(target, case_dict, output, overwrite, out_key, resumes, resume=False):
     """The checks on ``target`` and its checkpoints before a run; (checkpoints, directory)."""
-    from pastex.checkpoint import Checkpoints, warn
+    from pastex.checkpoint import warn
     from pastex.output import RunDirectory, is_failed_run
 
-    ckpt = Checkpoints(target, case_dict, every=getattr(output, "checkpoint_every", 0),
-                       minutes=getattr(output, "checkpoint_minutes", 0.0), resume=resume)
+    ckpt = _checkpoints(target, case_dict, output, resume)
     if resume:
         if ckpt.resume_from is None:
             if target.is_dir() and any(target.iterdir()) and not is_failed_run(target):
@@ -213,6 +212,14 @@ def _start(target, case_dict, output, overwrite, out_key, resumes, resume=False)
     return ckpt, directory
 
 
+def _checkpoints(target, case_dict, output, resume=False):
+    """The checkpoints of a run into ``target``, spaced as the case's ``[output]`` says."""
+    from pastex.checkpoint import Checkpoints
+
+    return Checkpoints(target, case_dict, every=getattr(output, "checkpoint_every", 0),
+                       minutes=getattr(output, "checkpoint_minutes", 0.0), resume=resume)
+
+
 def _follow(mod, case, case_dict, output, resumes, resume_from=None):
     """A run on an MPI rank other than 0: the same steps, its files in a scratch directory.
 
@@ -227,7 +234,6 @@ def _follow(mod, case, case_dict, output, resumes, resume_from=None):
     import tempfile
 
     from pastex import parallel
-    from pastex.checkpoint import Checkpoints
 
     with tempfile.TemporaryDirectory(prefix=f"pastex-rank{parallel.rank()}-") as scratch, \
             contextlib.redirect_stderr(io.StringIO()):    # rank 0 warns for all
@@ -235,8 +241,7 @@ def _follow(mod, case, case_dict, output, resumes, resume_from=None):
         work.mkdir()
         if not resumes:
             return mod.run(case, work, quiet=True)
-        ckpt = Checkpoints(work, case_dict, every=getattr(output, "checkpoint_every", 0),
-                           minutes=getattr(output, "checkpoint_minutes", 0.0))
+        ckpt = _checkpoints(work, case_dict, output)
         ckpt.work = work
         ckpt.resume_from = resume_from
         return mod.run(case, work, quiet=True, checkpoints=ckpt)

@@ -268,8 +268,7 @@ class ParticleEngine:
         n = self.lmp.extract_setting("nlocal")
         ids = np.array(self.lmp.numpy.extract_atom("id")[:n], copy=True)
         out = gather_rows(self.comm, ids, {k: v for k, v in local.items() if k != "id"})
-        return {k: out[k] for k in local} if "id" in local else \
-            {k: out[k] for k in local if k != "id"}
+        return {k: out[k] for k in local}     # "id" too, if asked for
 
     def fix_atoms(self, fix_id: str) -> np.ndarray:
         """A fix's per-atom array (rows in the order of :meth:`atoms`), a copy."""

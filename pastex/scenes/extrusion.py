@@ -968,10 +968,6 @@ class ExtrusionRun:
         a, _ = self._paste_arrays()
         return float((4.0 / 3.0 * np.pi * a["radius"] ** 3).sum())
 
-    def _stress_atom(self, mask):
-        """Per-atom pair stress averaged over the last sub-interval [pressure x volume]."""
-        return self.eng.fix_atoms("pastex_saavg")[mask][:, :4]
-
     def _remove_extrudate(self) -> int:
         """Remove the paste that has left: past ``x_remove``, or level with the
         die land or beyond and sideways out of the mesh's reach (extrudate
@@ -1025,8 +1021,7 @@ class ExtrusionRun:
     def _snapshot(self, binners, step):
         a, mask = self._paste_arrays()
         self.watchdog.check_finite(step, step * self.plan.dt, a["x"], a["v"], a["id"])
-        stress = self._stress_atom(mask)
-        hydro = self._hydro_stress_atom(mask)
+        stress, hydro = self._stress_atom(mask)
         weights = self.locator.weights(a["x"])
         vol = 4.0 / 3.0 * np.pi * a["radius"] ** 3
         pore = (self.coupler.pore_pressure_at(self.locator.centers)
@@ -1035,11 +1030,16 @@ class ExtrusionRun:
             b.add(weights, vol, a["v"], stress, hydro, pore)
         return a
 
-    def _hydro_stress_atom(self, mask):
-        """Per-atom hydrodynamic stress (xx, yy, zz) [pressure x volume]."""
-        if not self.has_hydro:
-            return np.zeros((int(mask.sum()), 3))
-        return self.eng.fix_atoms("pastex_saavg")[mask][:, 4:7]
+    def _stress_atom(self, mask):
+        """Per-atom stresses averaged over the last sub-interval [pressure x volume].
+
+        Returns the pair stress (xx, yy, zz, xy) and the hydrodynamic stress
+        (xx, yy, zz; zeros without lubrication) of the paste ``mask``, from
+        one read of the average (one gather on several ranks).
+        """
+        avg = self.eng.fix_atoms("pastex_saavg")[mask]
+        hydro = avg[:, 4:7] if self.has_hydro else np.zeros((len(avg), 3))
+        return avg[:, :4], hydro
 
     def _band_mean(self, f, region):
         vals = f[region]
