@@ -27,6 +27,7 @@ import json
 import os
 import shutil
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -278,3 +279,40 @@ def test_a_run_too_short_to_average_is_flagged(tmp_path, capsys):
     assert s["window_extruded_volume"] < 1.0
     assert any("too short" in w for w in s["warnings"])
     assert "too short" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("share, diameters, fraction", [
+    (0.5, (1.0, 1.5), 0.62), (0.5, (1.0, 1.4), 0.55), (0.3, (1.0, 2.0), 0.5)])
+def test_random_fill_holds_the_composition_asked_for(share, diameters, fraction):
+    """Random addition rejects large candidates more often (a larger excluded
+    volume): drawn at the asked share, the small die's billet came out 0.73
+    small by number for 0.5 asked. The fill (at the shrunk sizes the scenes
+    use) must hold the share to 0.02 and the volume to one sphere."""
+    from pastex.scenes.extrusion import random_fill
+
+    rng = np.random.default_rng(4)
+    shrink = (extrusion._RANDOM_FILL / fraction) ** (1.0 / 3.0)
+    d = tuple(shrink * x for x in diameters)
+    lo, hi = np.array([0.0, 0.0, 0.0]), np.array([30.0, 20.0, 3.0])
+    target = shrink ** 3 * fraction
+    pos, diam = random_fill(lo, hi, d, share, rng, target, 3.0)
+    small = np.isclose(diam, d[0])
+    assert abs(small.mean() - share) < 0.02, small.mean()
+    volume = (np.pi / 6 * diam ** 3).sum()
+    assert abs(volume - target * np.prod(hi - lo)) <= np.pi / 6 * d[1] ** 3
+
+
+def test_refill_draws_what_the_refills_so_far_lack():
+    from pastex.scenes.extrusion import ExtrusionRun
+
+    run = ExtrusionRun.__new__(ExtrusionRun)      # only the attributes the share needs
+    run.case = SimpleNamespace(paste=SimpleNamespace(basis="number", small_share=0.5))
+    run.diam = (1.0, 1.5)
+    run.refilled = [0, 0]
+    assert run._refill_share(10.0) == pytest.approx(0.5)
+    run.refilled = [30, 10]                        # large ones were rejected
+    assert run._refill_share(10.0) < 0.5
+    run.refilled = [10, 30]
+    assert run._refill_share(10.0) > 0.5
+    run.refilled = [40, 0]                         # only large ones missing
+    assert run._refill_share(1.0) == 0.0

@@ -276,8 +276,12 @@ _SPEED_ESTIMATE = 2.0e6  # particle-steps/s of the full model on one core
 def _size(case: ExtrusionCase, plan) -> tuple[int, int]:
     """Estimated paste particles and the production's steps [-, -]."""
     g = case.die.geometry()
-    n = round((g.barrel_length * g.barrel_width + g.die_length * g.die_width) * g.depth
-              * 0.55 / _mean_particle_volume(case.paste))
+    cpl = case.coupling
+    # the billet fills barrel (behind the back wall's 1.5 pressure cells
+    # where the fluid is mapped) and die land at the fill fraction
+    x_back = 1.5 * cpl.resolved_cell_size(case.die.cell_size) if cpl.maps_fluid else 0.0
+    n = round(((g.barrel_length - x_back) * g.barrel_width + g.die_length * g.die_width)
+              * g.depth * case.paste.fill_fraction / _mean_particle_volume(case.paste))
     return n, math.ceil(run_duration(case) / plan.dt)
 
 
@@ -357,7 +361,7 @@ def advise(case: ExtrusionCase) -> dict:
 
 
 def random_fill(lo, hi, diameters, small_share, rng, target_fraction, depth,
-                existing=None, existing_radius=None, gap=0.02, batches=60):
+                existing=None, existing_radius=None, gap=0.02, batches=400):
     """Random sequential addition of non-overlapping spheres in a box.
 
     Vectorised in batches: candidates overlapping placed spheres are rejected
@@ -382,6 +386,10 @@ def random_fill(lo, hi, diameters, small_share, rng, target_fraction, depth,
         Spheres already present (positions (m, 3), radii (m,)) to avoid.
     gap : float
         Minimum surface gap [d].
+    batches : int
+        Most batches of candidates; each draws its sizes in proportion to
+        what is still missing of each (near the random-addition limit the
+        large ones need a few hundred batches to reach their count).
 
     Returns
     -------
@@ -403,12 +411,23 @@ def random_fill(lo, hi, diameters, small_share, rng, target_fraction, depth,
     span_y = max(hi[1], pos[:, 1].max() if n_old else hi[1]) - origin[1]
     boxsize = np.array([4 * span + 10, 4 * span_y + 10, depth])
     placed = 0.0
+    # the numbers of small and large spheres the target volume holds at the
+    # share asked for; large candidates are rejected more often (a larger
+    # excluded volume), so each batch draws its sizes in proportion to what
+    # is still missing of each, or the fill ends up rich in small spheres
+    # (0.73 small by number for 0.5 asked, on the small die at phi = 0.62)
+    v_small, v_large = (np.pi / 6 * x ** 3 for x in diameters)
+    n_target = target_fraction * box_vol / (small_share * v_small + (1 - small_share) * v_large)
+    want = np.array([small_share, 1.0 - small_share]) * n_target
+    have = np.zeros(2)
     batch = max(64, int(target_fraction * box_vol / (np.pi / 6 * np.mean(np.power(diameters, 3))) / 4))
     for _ in range(batches):
         if placed >= target_fraction * box_vol:
             break
+        missing = np.maximum(want - have, 0.0)
+        share = missing[0] / missing.sum() if missing.sum() > 0 else small_share
         cand = lo + rng.random((batch, 3)) * (hi - lo)
-        rc = 0.5 * np.where(rng.random(batch) < small_share, diameters[0], diameters[1])
+        rc = 0.5 * np.where(rng.random(batch) < share, diameters[0], diameters[1])
         allp = np.concatenate([pos, cand]) - origin
         allp[:, 2] = np.mod(allp[:, 2], depth)
         allr = np.concatenate([rad, rc])
@@ -422,6 +441,10 @@ def random_fill(lo, hi, diameters, small_share, rng, target_fraction, depth,
             # candidate hitting an old sphere, or the later of two candidates
             bad = p[:, 1][p[:, 1] >= len(pos)] - len(pos)
             keep[bad] = False
+        # no size beyond its count (a batch is large against the last few missing)
+        small = np.isclose(rc, 0.5 * diameters[0])
+        rank = np.where(small, np.cumsum(small & keep), np.cumsum(~small & keep))
+        keep &= rank <= np.ceil(np.where(small, missing[0], missing[1]))
         cand, rc = cand[keep], rc[keep]
         need = target_fraction * box_vol - placed
         vols = 4.0 / 3.0 * np.pi * rc**3
@@ -429,6 +452,8 @@ def random_fill(lo, hi, diameters, small_share, rng, target_fraction, depth,
         pos = np.concatenate([pos, cand[:take]])
         rad = np.concatenate([rad, rc[:take]])
         placed += vols[:take].sum()
+        small = np.isclose(rc[:take], 0.5 * diameters[0])
+        have += [small.sum(), (~small).sum()]
     return pos[n_old:], 2.0 * rad[n_old:]
 
 
@@ -533,6 +558,8 @@ class ExtrusionRun:
         self.x_back = 0.0
         self.tracks = False
         self._frames: dict[str, list] = {}
+        #: small and large spheres the refill has inserted so far [-]
+        self.refilled = [0, 0]
 
     # -- regions -------------------------------------------------------------
     def _regions(self):
@@ -723,7 +750,7 @@ class ExtrusionRun:
     # -- checkpoints ------------------------------------------------------------
     #: the run's attributes a checkpoint keeps (set by the setup and the loop)
     _SAVED = ("x_back", "xlo", "billet_volume_fraction", "particle_volume_initial",
-              "extruded_volume", "next_id", "_ran", "_frames")
+              "extruded_volume", "next_id", "_ran", "_frames", "refilled")
 
     def _neighbor_commands(self) -> list[str]:
         """Neighbour settings and thermo lines (not in LAMMPS's restart files)."""
@@ -768,7 +795,9 @@ class ExtrusionRun:
                  "springs afresh: statistically the same run, not exactly (docs/checkpoint.md)")
         state = ckpt.state()
         for k in self._SAVED:
-            setattr(self, k, state["scene"][k])
+            # (checkpoints written before the refill counted its sizes lack "refilled")
+            if k in state["scene"]:
+                setattr(self, k, state["scene"][k])
         self.rng.bit_generator.state = state["rng"]
         eng.commands(self._neighbor_commands())
         self._regions()
@@ -1003,10 +1032,12 @@ class ExtrusionRun:
         near = x[:, 0] < x0 + L + 2.0
         frac = deficit / box_vol
         cand, dcand = random_fill([x0 + 0.5, -h0 + 0.5, 0.0], [x0 + L, h0 - 0.5, g.depth], self.diam,
-                                  self._number_share(), self.rng, frac, g.depth,
+                                  self._refill_share(deficit), self.rng, frac, g.depth,
                                   existing=x[near], existing_radius=a["radius"][near], batches=8)
         if len(cand) == 0:
             return 0
+        n_small = int((dcand == self.diam[0]).sum())
+        self.refilled = [self.refilled[0] + n_small, self.refilled[1] + len(cand) - n_small]
         vbox = a["v"][in_box].mean(axis=0) if in_box.any() else np.zeros(3)
         self._create(cand, np.where(dcand == self.diam[0], 1, 2), dcand)
         first = self.next_id - len(cand)
@@ -1016,6 +1047,20 @@ class ExtrusionRun:
         self.eng.command("group pastex_paste type 1 2")
         self.eng.command("group pastex_new delete")
         return len(cand)
+
+    def _refill_share(self, deficit: float) -> float:
+        """Number share of small spheres to draw for a refill of ``deficit`` [d^3].
+
+        Into the packed box a large candidate is rejected more often than a
+        small one, so drawing at the paste's share would enrich the refill in
+        small spheres interval by interval: the draw makes up what the refill
+        so far lacks of each size, counting this refill's expected spheres.
+        """
+        share = self._number_share()
+        v = np.pi / 6 * np.asarray(self.diam, float) ** 3
+        total = sum(self.refilled) + deficit / (share * v[0] + (1 - share) * v[1])
+        missing = np.maximum(np.array([share, 1 - share]) * total - self.refilled, 0.0)
+        return float(missing[0] / missing.sum()) if missing.sum() > 0 else share
 
     # -- measurements ---------------------------------------------------------
     def _snapshot(self, binners, step):
