@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: the die of tests/test_watchdogs.py, driven harder and run longer, so that
 #: paste leaves the die (removal) and the insertion box is refilled (the RNG)
 DIE = TINY_DIE + """[run]
-duration = 2.5
+duration = 5.0
 intervals = 8
 samples_per_interval = 2
 field_frames = 2

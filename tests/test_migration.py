@@ -97,8 +97,11 @@ def test_yield_stress_billet_keeps_its_pressure_as_the_ram_slows(tiny_runs):
     fast, slow = (run_metrics(tiny_runs[v]) for v in VELOCITIES)
     assert slow["ram_pressure"] > 0.2 * fast["ram_pressure"] > 0
     assert slow["migration_number"] > 2.0 * fast["migration_number"]
-    # and the ram force rises more over the stroke at the slow ram
-    assert slow["force_rise"] > fast["force_rise"]
+    # (whether the ram force rises more over the stroke at the slow ram is
+    # not asserted here: on one tiny billet its order is the seed's, measured
+    # F(x)/F(x_0) slow against fast 0.83 / 0.88 for this paste, and for the
+    # cohesive paste 2.39 / 1.15 on seed 1 but 1.30 / 1.50 on seed 2; the
+    # three-seed study asserts it, tests/validation/test_migration_study.py)
 
 
 def test_liquid_balances_and_suction_stays_above_cavitation_in_the_tiny_billet(tiny_runs):
