@@ -143,8 +143,11 @@ def _run(case, out, *, overwrite, quiet, out_key, resume=False):
     from pastex.scenes.limits import preflight
     from pastex.watchdog import WatchdogTripped
 
+    from pastex.cost import static_speeds
+
     mod, case = _scene_and_case(case)
-    preflight(mod, case)    # what advise refuses (sizes, counters) is refused before a run
+    with static_speeds():       # no timed probe before a run (pastex.cost)
+        preflight(mod, case)    # what advise refuses (sizes, counters) is refused before a run
     target = _directory(out, out_key)
     case_dict = to_dict(case)
     resumes = getattr(mod, "CHECKPOINTS", False)

@@ -259,6 +259,7 @@ def load_sweep(path=None, data: dict | None = None, workers: int | None = None,
         whose case is invalid.
     """
     from pastex.case import read_toml, to_dict
+    from pastex.cost import static_speeds
     from pastex.scenes import load_case
     from pastex.scenes.limits import preflight
     from pastex.units import case_system
@@ -356,7 +357,8 @@ def load_sweep(path=None, data: dict | None = None, workers: int | None = None,
             set_coupling(d, coupled)
         try:
             mod, pcase = load_case(data=d)
-            preflight(mod, pcase)       # the limits pastex run holds each point to
+            with static_speeds():       # no timed probe per point (pastex.cost)
+                preflight(mod, pcase)   # the limits pastex run holds each point to
         except InputError as exc:
             where = "" if coupled is None else f"sweep.coupling = {coupled}, "
             raise InputError(f"{where}sweep.die_lengths[{i}] = {length:g}, "

@@ -1,11 +1,16 @@
 """Shared test fixtures."""
 
+import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+# advise's cost estimate without its timed probe of the force field (seconds
+# per model; tests/test_cost.py runs the probe on purpose)
+os.environ.setdefault("PASTEX_PROBE", "0")
 
 
 @pytest.fixture

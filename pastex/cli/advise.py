@@ -4,7 +4,9 @@ Prints what the run would use (density, time step and which limit sets it,
 Stokes number, reduced rate), the step count and the estimated wall time,
 the flow's place on the seed's regime map with its stress estimate
 (``regime``, docs/rheology.md), and warnings (a list; one when the estimate
-exceeds a day), without running anything. ``--json`` prints strict JSON: a
+exceeds a day), without running anything but a few seconds' timed probe
+of the case's force field on a small box, once per model and machine
+(``pastex.cost``; ``--no-probe`` skips it). ``--json`` prints strict JSON: a
 figure without a finite value (the lubrication limit when there is no
 lubrication) is null, and ``null_reasons`` says why. The same from Python:
 ``pastex.advise``.
@@ -18,12 +20,19 @@ import json
 def add_arguments(parser):
     parser.add_argument("case", nargs="?", help="case file (TOML); default: built-in demo")
     parser.add_argument("--json", action="store_true", help="print JSON")
+    parser.add_argument("--no-probe", action="store_true",
+                        help="no timed probe of the force field: the cost estimate from a "
+                        "stored calibration, else from the scene's fixed speed")
 
 
 def run(args) -> int:
     from pastex.api import advise
     from pastex.scenes import DEFAULT_CASE
 
+    if args.no_probe:
+        import os
+
+        os.environ["PASTEX_PROBE"] = "0"
     advice = advise(args.case if args.case is not None else DEFAULT_CASE)
     if args.json:
         print(json.dumps(advice, indent=2, allow_nan=False))

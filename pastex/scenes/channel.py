@@ -322,8 +322,34 @@ def advise(case: ChannelCase) -> dict:
         "pressure_drop": case.drive.force / (c.width * c.depth),
         "duration": rows * per_row * plan.dt, "steps": steps,
         "particles_estimate": n, "particle_steps": steps * n,
-        "estimated_wall_time_s": steps * n / _SPEED_ESTIMATE,
+        **wall_time_estimate(case, plan, steps, n),
     }, plan.warnings)
+
+
+#: production and preparation speed of the channel over the probe's box per
+#: sphere of the estimate (paste, walls and ram; docs/scaling.md "Cost estimates")
+CHANNEL_FACTOR = 0.86
+CHANNEL_PREPARATION_FACTOR = 0.8
+
+
+def wall_time_estimate(case: ChannelCase, plan, steps: int, n: int,
+                       probe: bool | None = None) -> dict:
+    """Wall time of a run of ``case`` on this machine [s] (see :mod:`pastex.cost`)."""
+    from pastex.cost import measured_speed
+    from pastex.engine.packing import bidisperse_counts
+    from pastex.scenes.extrusion import STARTUP_SECONDS
+
+    p = case.paste
+    n1, n2 = bidisperse_counts(10000, p.diameters, p.small_share, p.basis)
+    speed = measured_speed(case.contact.model(case.channel.wall_friction),
+                           case.lubrication.as_model(), p.diameters, n1 / (n1 + n2),
+                           p.fill_fraction, plan.density, plan.dt, characteristic_rate(case),
+                           static=_SPEED_ESTIMATE, probe=probe)
+    prep = n * case.run.compaction_steps / (speed.preparation * CHANNEL_PREPARATION_FACTOR)
+    prod = n * steps / (speed.production * CHANNEL_FACTOR)
+    return {"estimated_wall_time_s": STARTUP_SECONDS + prep + prod,
+            "estimated_preparation_s": prep, "measured_speed": speed.production,
+            "speed_source": speed.source}
 
 
 # ---------------------------------------------------------------------------

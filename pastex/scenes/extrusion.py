@@ -286,9 +286,74 @@ def _size(case: ExtrusionCase, plan) -> tuple[int, int]:
 
 
 def advise_cost(case: ExtrusionCase) -> float:
-    """The wall-time estimate of :func:`advise` [s] (particle-steps at the model's speed)."""
+    """A machine-independent cost figure [s]: particle-steps at a fixed speed.
+
+    What the checkpoints' ``minutes`` are turned into intervals with (so that
+    they depend on the case alone, docs/checkpoint.md); the wall-time
+    estimate of :func:`advise` is :func:`wall_time_estimate`.
+    """
     n, steps = _size(case, time_step_plan(case))
     return steps * n / _SPEED_ESTIMATE
+
+
+#: production speed of a die over the probe's periodic box's, and the same for
+#: the billet's preparation (walls, the stress averages, refills and the
+#: Python between intervals; fitted on dies that are not shipped examples,
+#: docs/scaling.md "Cost estimates")
+DIE_PRODUCTION_FACTOR = 0.48
+DIE_PREPARATION_FACTOR = 0.55
+#: production speed coupled over uncoupled (benchmarks/RESULTS.md, coupling overhead)
+COUPLED_FACTOR = 0.8
+#: start-up of a run: imports, LAMMPS, the mesh [s]
+STARTUP_SECONDS = 2.0
+
+
+def wall_time_estimate(case: ExtrusionCase, plan=None, probe: bool | None = None) -> dict:
+    """Wall time of a run of ``case`` on this machine [s], and what it rests on.
+
+    The preparation's and the production's particle-steps over the speeds of
+    their force fields measured on this machine (:func:`pastex.cost.measured_speed`)
+    and the die's factors; a ram-driven run loses the extruded paste, so its
+    mean particle count is used.
+
+    Returns
+    -------
+    dict
+        ``estimated_wall_time_s`` [s], ``estimated_preparation_s`` [s],
+        ``measured_speed`` [particle-steps/s] (the probe's production speed)
+        and ``speed_source`` ("probe", "stored" or "static").
+    """
+    from pastex.cost import measured_speed
+
+    plan = plan or time_step_plan(case)
+    g = case.die.geometry()
+    n, steps = _size(case, plan)
+    speed = measured_speed(case.contact.model(case.die.wall_friction),
+                           case.lubrication.as_model(), case.paste.diameters,
+                           _number_share_of(case.paste), case.paste.fill_fraction, plan.density,
+                           plan.dt, characteristic_rate(case), static=_SPEED_ESTIMATE,
+                           probe=probe)
+    n_mean = n
+    if case.drive.kind == "ram":
+        swept = case.stroke * g.barrel_width * g.depth * case.paste.fill_fraction
+        n_mean = max(0.5 * n, n - 0.5 * swept / _mean_particle_volume(case.paste))
+    prep = n * (case.run.compaction_steps + _SETTLE_STEPS) / (speed.preparation
+                                                              * DIE_PREPARATION_FACTOR)
+    prod = n_mean * steps / (speed.production * DIE_PRODUCTION_FACTOR
+                             * (COUPLED_FACTOR if case.coupling.enabled else 1.0))
+    return {"estimated_wall_time_s": STARTUP_SECONDS + prep + prod,
+            "estimated_preparation_s": prep, "measured_speed": speed.production,
+            "speed_source": speed.source}
+
+
+def _number_share_of(paste) -> float:
+    """Share of small particles by number [-]."""
+    if paste.basis == "number":
+        return paste.small_share
+    from pastex.engine.packing import bidisperse_counts
+
+    n1, n2 = bidisperse_counts(10000, paste.diameters, paste.small_share, "volume")
+    return n1 / (n1 + n2)
 
 
 def advise(case: ExtrusionCase) -> dict:
@@ -351,7 +416,7 @@ def advise(case: ExtrusionCase) -> dict:
         "density": plan.density, "time_step": plan.dt, "time_step_limited_by": plan.limited_by,
         "dt_contact": plan.dt_contact, "dt_lubrication": plan.dt_lubrication,
         "duration": run_duration(case), "steps": steps, "particles_estimate": n,
-        "particle_steps": steps * n, "estimated_wall_time_s": steps * n / _SPEED_ESTIMATE,
+        "particle_steps": steps * n, **wall_time_estimate(case, plan),
         "regime": regime,
     }, warnings)
 
@@ -978,13 +1043,7 @@ class ExtrusionRun:
         eng.commands(["unfix pastex_prep_drag", "unfix pastex_prep_nve"])
 
     def _number_share(self) -> float:
-        p = self.case.paste
-        if p.basis == "number":
-            return p.small_share
-        from pastex.engine.packing import bidisperse_counts
-
-        n1, n2 = bidisperse_counts(10000, p.diameters, p.small_share, "volume")
-        return n1 / (n1 + n2)
+        return _number_share_of(self.case.paste)
 
     # -- per-interval operations ----------------------------------------------
     def _paste_arrays(self):

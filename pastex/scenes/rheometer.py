@@ -575,8 +575,34 @@ def _reversal_figures(rows, tau_h_steady: float) -> dict:
     }
 
 
-#: particle-steps per second of the full model on one core (benchmarks/RESULTS.md)
+#: particle-steps per second of the full model on one core (benchmarks/RESULTS.md):
+#: the estimate when no probe is run
 _SPEED_ESTIMATE = 2.0e6
+#: production speed of the rheometer over the probe's box (the same system,
+#: plus the stress averages and the samples; docs/scaling.md "Cost estimates")
+RHEOMETER_FACTOR = 0.77
+
+
+def wall_time_estimate(case: RheometerCase, plan, steps: int, probe: bool | None = None) -> dict:
+    """Wall time of a run of ``case`` on this machine [s] (see :mod:`pastex.cost`)."""
+    from pastex.cost import measured_speed
+    from pastex.engine.packing import bidisperse_counts, particle_volume
+    from pastex.scenes.extrusion import STARTUP_SECONDS
+
+    p = case.particles
+    counts = bidisperse_counts(p.count, p.diameters, p.small_share, p.basis)
+    speed = measured_speed(case.contact.model(), case.lubrication.as_model(), p.diameters,
+                           counts[0] / sum(counts), p.volume_fraction, plan.density, plan.dt,
+                           case.shear.rate, static=_SPEED_ESTIMATE, probe=probe)
+    # build_packing: compression from phi 0.2, then relaxation runs of 1000
+    edge = (particle_volume(counts, p.diameters) / p.volume_fraction) ** (1.0 / 3.0)
+    squeeze = (p.volume_fraction / min(0.2, p.volume_fraction)) ** (1.0 / 3.0) - 1.0
+    prep_steps = max(2000, 400 * squeeze * edge / p.diameters[0] * 10) + 1000
+    prep = p.count * prep_steps / speed.preparation
+    prod = p.count * steps / (speed.production * RHEOMETER_FACTOR)
+    return {"estimated_wall_time_s": STARTUP_SECONDS + prep + prod,
+            "estimated_preparation_s": prep, "measured_speed": speed.production,
+            "speed_source": speed.source}
 
 
 def advise(case: RheometerCase) -> dict:
@@ -601,7 +627,7 @@ def advise(case: RheometerCase) -> dict:
         "steps_per_strain": plan.steps_per_strain,
         "steps": steps,
         "particle_steps": steps * case.particles.count,
-        "estimated_wall_time_s": steps * case.particles.count / _SPEED_ESTIMATE,
+        **wall_time_estimate(case, plan, steps),
         "lubrication_model": case.lubrication.model,
         "lubrication_velocity": case.lubrication.velocity,
         "lubrication_viscosity": eta,

@@ -1,0 +1,99 @@
+"""advise's wall-time estimate: the timed probe, its calibration file, a tiny die against it.
+
+The goal (within 30% of each shipped example's wall time) is measured by
+``benchmarks/advise_calibration.py`` (benchmarks/RESULTS.md); here the
+mechanism, and a tiny die against its own estimate.
+"""
+
+import json
+import time
+
+import pytest
+
+import pastex
+from pastex import cost
+from pastex.api import load_case
+from tests.die_cases import TINY_DIE
+
+
+@pytest.fixture
+def calibration(tmp_path, monkeypatch):
+    """A fresh calibration file (the plugin is found again in the new directory:
+    it is linked from the usual one so that it is not compiled again)."""
+    from pastex.engine import plugin
+
+    real = plugin.cache_dir()
+    for f in real.glob("*.so"):
+        (tmp_path / f.name).symlink_to(f)
+    monkeypatch.setenv("PASTEX_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("PASTEX_PROBE", "1")
+    return tmp_path / "speed.json"
+
+
+def _die(tmp_path, force=3.0, duration=5.0):
+    case = tmp_path / "die.toml"
+    case.write_text(TINY_DIE.format(force=force) + f"[run]\nduration = {duration}\n"
+                    "intervals = 8\nfield_frames = 0\ncompaction_steps = 2000\n")
+    return case
+
+
+def test_probe_is_measured_once_and_stored(tmp_path, calibration):
+    case = _die(tmp_path)
+    first = pastex.advise(case)
+    assert first["speed_source"] == "probe"
+    stored = json.loads(calibration.read_text())
+    assert len(stored) == 1
+    (entry,) = stored.values()
+    # contacts alone (the preparation) run faster than contacts with lubrication
+    assert 0 < entry["production"] < entry["preparation"]
+    assert first["measured_speed"] == entry["production"]
+    t0 = time.perf_counter()
+    again = pastex.advise(case)
+    assert time.perf_counter() - t0 < 1.0
+    assert again["speed_source"] == "stored"
+    assert again["estimated_wall_time_s"] == first["estimated_wall_time_s"]
+    assert not list(calibration.parent.glob("*.tmp"))     # written, then renamed
+
+
+def test_another_model_is_probed_again(tmp_path, calibration):
+    pastex.advise(_die(tmp_path))
+    other = tmp_path / "other.toml"
+    other.write_text(_die(tmp_path).read_text().replace("h_max = 0.1", "h_max = 0.3"))
+    assert pastex.advise(other)["speed_source"] == "probe"
+    assert len(json.loads(calibration.read_text())) == 2
+
+
+def test_no_probe_gives_the_static_estimate(tmp_path, calibration, monkeypatch):
+    monkeypatch.setenv("PASTEX_PROBE", "0")
+    a = pastex.advise(_die(tmp_path))
+    assert a["speed_source"] == "static"
+    assert not calibration.exists()
+
+
+def test_cost_grows_with_the_run(tmp_path, calibration):
+    short = pastex.advise(_die(tmp_path, duration=5.0))
+    long = pastex.advise(_die(tmp_path, duration=50.0))
+    prod_short = short["estimated_wall_time_s"] - short["estimated_preparation_s"]
+    prod_long = long["estimated_wall_time_s"] - long["estimated_preparation_s"]
+    # production ~ steps (the start-up is the same)
+    assert prod_long - prod_short == pytest.approx(9 * (prod_short - 2.0), rel=0.01)
+    assert long["estimated_preparation_s"] == short["estimated_preparation_s"]
+
+
+def test_tiny_die_runs_about_as_long_as_estimated(tmp_path, calibration):
+    # the shipped examples are held to 30% by the benchmark; this ~10 s die,
+    # whose fixed costs weigh more, to 50%
+    case = _die(tmp_path, duration=10.0)
+    estimate = pastex.advise(case)["estimated_wall_time_s"]
+    t0 = time.perf_counter()
+    pastex.run(case, tmp_path / "out", quiet=True)
+    measured = time.perf_counter() - t0
+    assert abs(estimate / measured - 1.0) < 0.5, (estimate, measured)
+
+
+def test_estimate_key_rounds_the_volume_fraction():
+    case = load_case("examples/small_die.toml")
+    args = (case.contact.model(), case.lubrication.as_model(), (1.0, 1.5), 0.5)
+    a = cost.model_key(*args, 0.602, 1e-3, 0.1)
+    assert a == cost.model_key(*args, 0.608, 1e-3, 0.1)
+    assert a != cost.model_key(*args, 0.55, 1e-3, 0.1)
