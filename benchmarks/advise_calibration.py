@@ -10,9 +10,10 @@ production compared too.
 
 The default cases are the shipped examples a machine like this one can run
 (``examples/seed_die.toml`` is estimated but not run: months); ``--fit``
-runs the training dies instead (not shipped examples: the die factors of
-``pastex/scenes/extrusion.py`` are fitted on them) and prints the factors
-that would make their production and preparation estimates exact.
+runs the training cases instead (not shipped examples: the die, rheometer
+and channel factors of ``pastex/scenes/`` are fitted on them) and prints,
+for each, the ratio of its estimate to its measurement, production and
+preparation apart (a factor times that ratio makes the estimate exact).
 
 Usage::
 
@@ -47,6 +48,10 @@ TRAINING = {
                                            "drive": {"ram_stroke": 6.0}, "seed": 7}),
     "train_coupled_die": ("coupled_small_die", {"die": {"barrel_width": 24.0,
                                                         "barrel_length": 28.0}, "seed": 7}),
+    "train_rheometer": ("rheometer", {"paste": {"volume_fraction": 0.50, "count": 400},
+                                      "shear": {"strain": 0.6}, "seed": 3}),
+    "train_channel": ("channel", {"channel": {"length": 30.0, "height": 12.0, "depth": 3.0},
+                                  "run": {"duration": 40.0, "samples": 8}, "seed": 3}),
 }
 
 
@@ -66,12 +71,14 @@ def run(case: Path, out: Path) -> tuple[dict, float]:
 def measure(name: str, case: Path, workdir: Path) -> dict:
     a = advise(case)
     s, elapsed = run(case, workdir / name)
-    prep_measured = s["wall_time_s"] - s.get("production_wall_time_s", s["wall_time_s"])
+    # (the rheometer reports no production time: all of it is counted as production)
+    production = s.get("production_wall_time_s", s["wall_time_s"])
+    prep_measured = s["wall_time_s"] - production
     res = {"case": name, "estimated_s": a["estimated_wall_time_s"], "measured_s": elapsed,
            "error": a["estimated_wall_time_s"] / elapsed - 1.0,
            "estimated_preparation_s": a.get("estimated_preparation_s"),
            "measured_preparation_s": prep_measured,
-           "measured_production_s": s.get("production_wall_time_s"),
+           "measured_production_s": production,
            "speed_source": a.get("speed_source"), "probe_speed": a.get("measured_speed")}
     if "paste_particle_steps" in s:
         res["production_speed"] = s["paste_particle_steps"] / s["production_wall_time_s"]
@@ -83,7 +90,7 @@ def measure(name: str, case: Path, workdir: Path) -> dict:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="*", default=list(SHIPPED), choices=SHIPPED)
-    ap.add_argument("--fit", action="store_true", help="run the training dies instead")
+    ap.add_argument("--fit", action="store_true", help="run the training cases instead")
     args = ap.parse_args(argv)
     results = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -110,11 +117,12 @@ def main(argv=None):
         from pastex.scenes.extrusion import STARTUP_SECONDS
 
         line["production_factor_ratio"] = [
-            (r["estimated_s"] - r["estimated_preparation_s"] - STARTUP_SECONDS)
+            (r["estimated_s"] - STARTUP_SECONDS - (r["estimated_preparation_s"]
+                                                   if r["measured_preparation_s"] > 0 else 0.0))
             / r["measured_production_s"] for r in results]
         line["preparation_factor_ratio"] = [
-            r["estimated_preparation_s"] / max(r["measured_preparation_s"], 1e-9)
-            for r in results]
+            r["estimated_preparation_s"] / r["measured_preparation_s"]
+            if r["measured_preparation_s"] > 0 else None for r in results]
     print(json.dumps(line))
 
 
