@@ -1,0 +1,199 @@
+"""Model choice, measured: the error of each simplification against its wall time.
+
+The reference is a small die at the seed's Case A settings (``examples/
+seed_die.toml``'s physics: mu_p = 1, mu_w = 0, eta_f = 0.05, kn = 1e4, full
+lubrication with h_min = 0.001 d_ij and h_max = 0.05 d_ij, St <= 0.1, depth
+5 d, billet phi_0 = 0.5, force drive F = 1) on the small die's outline (W0
+24 d, barrel 36 d, W 8 d, die land 8 d). Each variant changes one thing:
+
+* ``chapter2``: the seed's chapter-2 lubrication (``model = "simple"``)
+* ``depth3``: depth 3 d
+* ``hmin0.005``, ``hmin0.02``: h_min 0.005 and 0.02 d_ij (the time step is
+  lubrication-limited, so these are the big savings)
+* ``kn/4``: kn = 2.5e3
+* ``st0.01``: St <= 0.01 (more complete than the reference: how far the
+  seed's St is from the limit)
+* ``cheap``: h_min 0.02, depth 3, chapter-2 lubrication together
+
+and, coupled (``[coupling] enabled = true``, implicit scheme), ``coupled``
+at the default permeability and ``coupled_k100`` at 100x (small and large
+migration number) against the uncoupled reference, ``cells1`` with 1 d
+pressure cells against ``coupled``'s 2 d.
+
+Each run is a ``pastex run`` child, kept in ``--out`` (a finished run's
+``summary.json`` is read instead of rerun: the study resumes, and can be
+split over sessions). Error of a variant = (mean over seeds - reference
+mean) / reference mean of the die velocity, the total pressure drop and the
+extrudate volume fraction, with its 3-standard-error band (the two means'
+standard errors combined); cost = production wall time over the
+reference's. Writes ``docs/figures/model_choice.png`` and
+``benchmarks/model_choice.json``; the last stdout line is JSON.
+
+Usage::
+
+    python benchmarks/model_choice.py --out runs/model_choice [--seeds 1 2 3]
+        [--workers 2] [--only hmin0.02 cheap ...] [--duration 8]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from pastex.case import derived_case
+
+ROOT = Path(__file__).resolve().parent.parent
+BASE = ROOT / "examples" / "small_die.toml"
+
+#: the reference: the seed's Case A physics on the small die's outline
+REFERENCE = {
+    "die": {"preset": "small", "depth": 5.0, "wall_friction": 0.0},
+    "paste": {"fill_fraction": 0.5},
+    "contact": {"stiffness": 1.0e4, "friction": 1.0},
+    "lubrication": {"viscosity": 0.05, "model": "full", "h_min": 0.001, "h_max": 0.05},
+    "drive": {"kind": "force", "force": 1.0},
+    "time": {"stokes_max": 0.1},
+    "coupling": {"enabled": False},
+}
+
+#: variant -> (the tables it changes, the run it is compared with)
+VARIANTS = {
+    "reference": ({}, None),
+    "chapter2": ({"lubrication": {"model": "simple"}}, "reference"),
+    "depth3": ({"die": {"depth": 3.0}}, "reference"),
+    "hmin0.005": ({"lubrication": {"h_min": 0.005}}, "reference"),
+    "hmin0.02": ({"lubrication": {"h_min": 0.02}}, "reference"),
+    "kn/4": ({"contact": {"stiffness": 2.5e3}}, "reference"),
+    "st0.01": ({"time": {"stokes_max": 0.01}}, "reference"),
+    "cheap": ({"lubrication": {"h_min": 0.02, "model": "simple"}, "die": {"depth": 3.0}},
+              "reference"),
+    "coupled": ({"coupling": {"enabled": True}}, "reference"),
+    "coupled_k100": ({"coupling": {"enabled": True, "permeability_scale": 100.0}},
+                     "reference"),
+    "cells1": ({"coupling": {"enabled": True, "cell_size": 1.0}}, "coupled"),
+}
+METRICS = ("die_velocity", "pressure_drop_total", "extrudate_volume_fraction")
+
+
+def merged(base: dict, change: dict) -> dict:
+    out = {k: dict(v) for k, v in base.items()}
+    for table, keys in change.items():
+        out.setdefault(table, {}).update(keys)
+    return out
+
+
+def case_text(variant: str, seed: int, duration: float) -> str:
+    tables = merged(REFERENCE, VARIANTS[variant][0])
+    tables.setdefault("run", {}).update({"duration": duration, "intervals": 16,
+                                         "average_from": 0.5, "field_frames": 0})
+    text = derived_case(BASE, **tables)
+    lines = [ln for ln in text.splitlines() if not ln.startswith("seed =")]
+    return f"seed = {seed}\n" + "\n".join(lines) + "\n"
+
+
+def run_one(out: Path, variant: str, seed: int, duration: float) -> dict:
+    """One run (or its stored result)."""
+    name = f"{variant.replace('/', '_')}_s{seed}"
+    target = out / name
+    if (target / "summary.json").exists():
+        return json.loads((target / "summary.json").read_text())
+    case = out / f"{name}.toml"
+    case.write_text(case_text(variant, seed, duration))
+    part = out / f"{name}.part"
+    subprocess.run([sys.executable, "-m", "pastex", "run", str(case), "--out", str(part),
+                    "--quiet"], check=True)
+    part.rename(target)
+    print(f"{name}: done", file=sys.stderr, flush=True)
+    return json.loads((target / "summary.json").read_text())
+
+
+def mean_se(values) -> tuple[float, float]:
+    x = np.array([v for v in values if v is not None and math.isfinite(v)], float)
+    if x.size == 0:
+        return math.nan, math.nan
+    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(x.size)) if x.size > 1 else 0.0
+
+
+def compare(results: dict, variant: str, against: str) -> dict:
+    row = {"variant": variant, "against": against}
+    for m in METRICS:
+        a, sa = mean_se(s.get(m) for s in results[variant])
+        b, sb = mean_se(s.get(m) for s in results[against])
+        row[f"{m}_error"] = (a - b) / b if b else math.nan
+        row[f"{m}_band"] = 3.0 * math.hypot(sa, sb) / abs(b) if b else math.nan
+    t = np.mean([s["production_wall_time_s"] for s in results[variant]])
+    t_ref = np.mean([s["production_wall_time_s"] for s in results["reference"]])
+    row["wall_time_s"] = float(t)
+    row["cost_vs_reference"] = float(t / t_ref)
+    row["within_5_percent"] = bool(all(abs(row[f"{m}_error"]) + row[f"{m}_band"] <= 0.05
+                                       for m in METRICS[:2]))
+    return row
+
+
+def chart(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharex=True)
+    for ax, m, label in zip(axes, METRICS[:2], ("die velocity", "total pressure drop")):
+        for r in rows:
+            ax.errorbar(r["cost_vs_reference"], 100 * r[f"{m}_error"],
+                        yerr=100 * r[f"{m}_band"], fmt="o", capsize=3)
+            ax.annotate(r["variant"], (r["cost_vs_reference"], 100 * r[f"{m}_error"]),
+                        textcoords="offset points", xytext=(4, 4), fontsize=8)
+        ax.axhspan(-5, 5, color="0.9", zorder=0, label="within 5%")
+        ax.axhline(0, color="0.5", lw=0.8)
+        ax.set_xscale("log")
+        ax.set_xlabel("production wall time / reference's [-]")
+        ax.set_ylabel(f"{label}: error against the reference [%]")
+        ax.legend(loc="best", fontsize=8)
+    fig.suptitle("Model choice on the small die at the seed's Case A settings "
+                 "(mean over seeds, 3-SE bars)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, required=True, help="directory the runs are kept in")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--duration", type=float, default=8.0, help="run.duration [time]")
+    ap.add_argument("--only", nargs="+", choices=list(VARIANTS), default=list(VARIANTS),
+                    help="variants to run (with what they are compared against)")
+    args = ap.parse_args(argv)
+    wanted = set(args.only)
+    for v in list(wanted):
+        while VARIANTS[v][1] is not None:
+            v = VARIANTS[v][1]
+            wanted.add(v)
+    args.out.mkdir(parents=True, exist_ok=True)
+    jobs = [(v, s) for v in VARIANTS if v in wanted for s in args.seeds]
+    with ThreadPoolExecutor(args.workers) as pool:
+        done = list(pool.map(lambda j: run_one(args.out, j[0], j[1], args.duration), jobs))
+    results: dict[str, list] = {}
+    for (v, _), s in zip(jobs, done):
+        results.setdefault(v, []).append(s)
+    rows = [compare(results, v, VARIANTS[v][1]) for v in VARIANTS
+            if v in wanted and VARIANTS[v][1] is not None]
+    chart(rows, ROOT / "docs" / "figures" / "model_choice.png")
+    line = {"rows": rows, "seeds": args.seeds, "duration": args.duration,
+            "cheapest_within_5_percent": min(
+                (r for r in rows if r["within_5_percent"] and r["against"] == "reference"),
+                key=lambda r: r["cost_vs_reference"], default={}).get("variant")}
+    (ROOT / "benchmarks" / "model_choice.json").write_text(json.dumps(line, indent=1))
+    print(json.dumps(line))
+
+
+if __name__ == "__main__":
+    main()
