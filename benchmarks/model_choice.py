@@ -29,10 +29,17 @@ standard errors combined); cost = production wall time over the
 reference's. Writes ``docs/figures/model_choice.png`` and
 ``benchmarks/model_choice.json``; the last stdout line is JSON.
 
+The run length matters: at 8 time units (the CI die's length) the
+reference's paste had barely reached the die exit (0 and 4.4 d^3 extruded of
+the 9.2 d^3 the averages need; die velocity 0.08 and 0.14 over seeds 1 and
+2, not steady; 14 min a run with the other core busy): the averages must
+span a die transit, L / V_die ~ 80 time units here, so the default is 160,
+about 4.5 h a reference run on this machine. Not run in full yet.
+
 Usage::
 
     python benchmarks/model_choice.py --out runs/model_choice [--seeds 1 2 3]
-        [--workers 2] [--only hmin0.02 cheap ...] [--duration 8]
+        [--workers 2] [--only hmin0.02 cheap ...] [--duration 160]
 """
 
 from __future__ import annotations
@@ -168,7 +175,7 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, required=True, help="directory the runs are kept in")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--duration", type=float, default=8.0, help="run.duration [time]")
+    ap.add_argument("--duration", type=float, default=160.0, help="run.duration [time]")
     ap.add_argument("--only", nargs="+", choices=list(VARIANTS), default=list(VARIANTS),
                     help="variants to run (with what they are compared against)")
     args = ap.parse_args(argv)

@@ -325,12 +325,21 @@ def wall_time_estimate(case: ExtrusionCase, plan=None, probe: bool | None = None
     """
     from pastex.cost import measured_speed
 
+    from pastex.rheology import jamming_fraction
+
     plan = plan or time_step_plan(case)
     g = case.die.geometry()
     n, steps = _size(case, plan)
+    # uncoupled, a billet looser than its jamming point compacts in the barrel
+    # under the drive (the seed's Case A paste on the small die: phi 0.5 ->
+    # 0.58, phi_J(mu_p = 1) = 0.585), and a denser paste costs more per step;
+    # coupled, its liquid holds the volume
+    phi = case.paste.fill_fraction
+    if not case.coupling.enabled:
+        phi = max(phi, float(jamming_fraction(case.contact.friction)))
     speed = measured_speed(case.contact.model(case.die.wall_friction),
                            case.lubrication.as_model(), case.paste.diameters,
-                           _number_share_of(case.paste), case.paste.fill_fraction, plan.density,
+                           _number_share_of(case.paste), phi, plan.density,
                            plan.dt, characteristic_rate(case), static=_SPEED_ESTIMATE,
                            probe=probe)
     n_mean = n
