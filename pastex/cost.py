@@ -31,12 +31,16 @@ from pathlib import Path
 
 import numpy as np
 
+from pastex.errors import RunFailed
+
 #: particles of the probe's box [-] (large enough for a bulk neighbour count)
 PROBE_PARTICLES = 400
 #: wall time of the probe's timed part [s]
 PROBE_SECONDS = 1.0
 #: version of the probe: a stored figure of another version is measured again
 PROBE_VERSION = 1
+#: densest box the probe packs (frictionless compression relaxes reliably below it)
+MAX_PROBE_FRACTION = 0.62
 
 
 @dataclass(frozen=True)
@@ -143,7 +147,7 @@ def measured_speed(contact, lubrication, diameters, number_share, volume_fractio
     number_share : float
         Share of small particles by number [-].
     volume_fraction : float
-        Paste volume fraction of the probe's box [-] (clipped to 0.40-0.64).
+        Paste volume fraction of the probe's box [-] (clipped to 0.40-0.62).
     density : float
         Particle density [mass/d^3].
     dt : float
@@ -158,15 +162,19 @@ def measured_speed(contact, lubrication, diameters, number_share, volume_fractio
     """
     if getattr(_STATIC, "on", False):
         return Speed(static, 4.0 * static, "static")
-    phi = float(np.clip(volume_fraction, 0.40, 0.64))
+    phi = float(np.clip(volume_fraction, 0.40, MAX_PROBE_FRACTION))
     key = model_key(contact, lubrication, diameters, number_share, phi, dt, rate)
     stored = _read_cache().get(key)
     if stored:
         return Speed(stored["production"], stored["preparation"], "stored")
     if not (probing_enabled() if probe is None else probe):
         return Speed(static, 4.0 * static, "static")
-    production, preparation = _probe(contact, lubrication, diameters, number_share, phi,
-                                     density, dt, rate)
+    try:
+        production, preparation = _probe(contact, lubrication, diameters, number_share, phi,
+                                         density, dt, rate)
+    except RunFailed:
+        # (a box that would not pack or run: the estimate is still made, unmeasured)
+        return Speed(static, 4.0 * static, "static")
     _store(key, {"production": production, "preparation": preparation,
                  "measured": time.strftime("%Y-%m-%dT%H:%M:%S")})
     return Speed(production, preparation, "probe")

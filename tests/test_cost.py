@@ -97,3 +97,15 @@ def test_estimate_key_rounds_the_volume_fraction():
     a = cost.model_key(*args, 0.602, 1e-3, 0.1)
     assert a == cost.model_key(*args, 0.608, 1e-3, 0.1)
     assert a != cost.model_key(*args, 0.55, 1e-3, 0.1)
+
+
+def test_a_probe_that_fails_leaves_the_static_estimate(tmp_path, calibration, monkeypatch):
+    from pastex.errors import RunFailed
+
+    def refuse(*args):
+        raise RunFailed("packing did not relax")
+
+    monkeypatch.setattr(cost, "_probe", refuse)
+    a = pastex.advise(_die(tmp_path))
+    assert a["speed_source"] == "static" and a["estimated_wall_time_s"] > 0
+    assert not calibration.exists()         # nothing stored: the next advise tries again

@@ -324,7 +324,6 @@ def wall_time_estimate(case: ExtrusionCase, plan=None, probe: bool | None = None
         and ``speed_source`` ("probe", "stored" or "static").
     """
     from pastex.cost import measured_speed
-
     from pastex.rheology import jamming_fraction
 
     plan = plan or time_step_plan(case)
