@@ -114,7 +114,7 @@ def main(argv=None):
             "seed_die_estimate_s": seed_die}
     if args.fit:
         # factor that would make each estimate exact, production and preparation
-        from pastex.scenes.extrusion import STARTUP_SECONDS
+        from pastex.cost import STARTUP_SECONDS
 
         line["production_factor_ratio"] = [
             (r["estimated_s"] - STARTUP_SECONDS - (r["estimated_preparation_s"]

@@ -140,10 +140,9 @@ def _run(case, out, *, overwrite, quiet, out_key, resume=False):
     """
     from pastex import parallel
     from pastex.case import to_dict
+    from pastex.cost import static_speeds
     from pastex.scenes.limits import preflight
     from pastex.watchdog import WatchdogTripped
-
-    from pastex.cost import static_speeds
 
     mod, case = _scene_and_case(case)
     with static_speeds():       # no timed probe before a run (pastex.cost)

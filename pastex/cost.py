@@ -41,6 +41,10 @@ PROBE_SECONDS = 1.0
 PROBE_VERSION = 1
 #: densest box the probe packs (frictionless compression relaxes reliably below it)
 MAX_PROBE_FRACTION = 0.62
+#: preparation speed over production speed assumed when nothing is measured
+STATIC_PREPARATION_RATIO = 4.0
+#: start-up of a run: imports, LAMMPS, the mesh [s]
+STARTUP_SECONDS = 2.0
 
 
 @dataclass(frozen=True)
@@ -61,6 +65,38 @@ class Speed:
     production: float
     preparation: float
     source: str
+
+
+def _assumed(static: float) -> Speed:
+    """The scene's fixed speed, nothing measured."""
+    return Speed(static, STATIC_PREPARATION_RATIO * static, "static")
+
+
+def estimate(speed: Speed, preparation_steps: float, production_steps: float,
+             preparation_factor: float, production_factor: float) -> dict:
+    """A scene's wall-time estimate from its particle-steps and factors [s].
+
+    Parameters
+    ----------
+    speed : Speed
+        Of the case's force field (:func:`measured_speed`).
+    preparation_steps, production_steps : float
+        Particle-steps of the preparation and of the production [-].
+    preparation_factor, production_factor : float
+        The scene's speed over the probe's box's, for each [-].
+
+    Returns
+    -------
+    dict
+        ``estimated_wall_time_s`` [s] (with :data:`STARTUP_SECONDS`),
+        ``estimated_preparation_s`` [s], ``measured_speed`` [particle-steps/s]
+        (the probe's production speed) and ``speed_source``.
+    """
+    prep = preparation_steps / (speed.preparation * preparation_factor)
+    prod = production_steps / (speed.production * production_factor)
+    return {"estimated_wall_time_s": STARTUP_SECONDS + prep + prod,
+            "estimated_preparation_s": prep, "measured_speed": speed.production,
+            "speed_source": speed.source}
 
 
 def cache_path() -> Path:
@@ -161,20 +197,20 @@ def measured_speed(contact, lubrication, diameters, number_share, volume_fractio
         Run a probe when nothing is stored (default: unless ``PASTEX_PROBE=0``).
     """
     if getattr(_STATIC, "on", False):
-        return Speed(static, 4.0 * static, "static")
+        return _assumed(static)
     phi = float(np.clip(volume_fraction, 0.40, MAX_PROBE_FRACTION))
     key = model_key(contact, lubrication, diameters, number_share, phi, dt, rate)
     stored = _read_cache().get(key)
     if stored:
         return Speed(stored["production"], stored["preparation"], "stored")
     if not (probing_enabled() if probe is None else probe):
-        return Speed(static, 4.0 * static, "static")
+        return _assumed(static)
     try:
         production, preparation = _probe(contact, lubrication, diameters, number_share, phi,
                                          density, dt, rate)
     except RunFailed:
         # (a box that would not pack or run: the estimate is still made, unmeasured)
-        return Speed(static, 4.0 * static, "static")
+        return _assumed(static)
     _store(key, {"production": production, "preparation": preparation,
                  "measured": time.strftime("%Y-%m-%dT%H:%M:%S")})
     return Speed(production, preparation, "probe")

@@ -306,7 +306,8 @@ def test_refill_draws_what_the_refills_so_far_lack():
     from pastex.scenes.extrusion import ExtrusionRun
 
     run = ExtrusionRun.__new__(ExtrusionRun)      # only the attributes the share needs
-    run.case = SimpleNamespace(paste=SimpleNamespace(basis="number", small_share=0.5))
+    run.case = SimpleNamespace(paste=SimpleNamespace(basis="number", small_share=0.5,
+                                                     diameters=(1.0, 1.5)))
     run.diam = (1.0, 1.5)
     run.refilled = [0, 0]
     assert run._refill_share(10.0) == pytest.approx(0.5)

@@ -44,6 +44,18 @@ def bidisperse_counts(n_particles: int, diameters, small_share: float, basis: st
     return n1, n_particles - n1
 
 
+def number_share(diameters, small_share: float, basis: str) -> float:
+    """Share of small particles by number [-] (``small_share`` itself on a number basis).
+
+    On a volume basis, the share of :func:`bidisperse_counts` of 10,000
+    particles (what the scenes have always drawn with).
+    """
+    if basis == "number":
+        return small_share
+    n1, n2 = bidisperse_counts(10000, diameters, small_share, basis)
+    return n1 / (n1 + n2)
+
+
 def particle_volume(counts, diameters) -> float:
     """Total solid volume [d^3]."""
     return float(sum(n * math.pi * d**3 / 6.0 for n, d in zip(counts, diameters)))

@@ -335,21 +335,17 @@ CHANNEL_PREPARATION_FACTOR = 0.8
 def wall_time_estimate(case: ChannelCase, plan, steps: int, n: int,
                        probe: bool | None = None) -> dict:
     """Wall time of a run of ``case`` on this machine [s] (see :mod:`pastex.cost`)."""
-    from pastex.cost import measured_speed
-    from pastex.engine.packing import bidisperse_counts
-    from pastex.scenes.extrusion import STARTUP_SECONDS
+    from pastex.cost import estimate, measured_speed
+    from pastex.engine.packing import number_share
 
     p = case.paste
-    n1, n2 = bidisperse_counts(10000, p.diameters, p.small_share, p.basis)
     speed = measured_speed(case.contact.model(case.channel.wall_friction),
-                           case.lubrication.as_model(), p.diameters, n1 / (n1 + n2),
+                           case.lubrication.as_model(), p.diameters,
+                           number_share(p.diameters, p.small_share, p.basis),
                            p.fill_fraction, plan.density, plan.dt, characteristic_rate(case),
                            static=_SPEED_ESTIMATE, probe=probe)
-    prep = n * case.run.compaction_steps / (speed.preparation * CHANNEL_PREPARATION_FACTOR)
-    prod = n * steps / (speed.production * CHANNEL_FACTOR)
-    return {"estimated_wall_time_s": STARTUP_SECONDS + prep + prod,
-            "estimated_preparation_s": prep, "measured_speed": speed.production,
-            "speed_source": speed.source}
+    return estimate(speed, n * case.run.compaction_steps, n * steps,
+                    CHANNEL_PREPARATION_FACTOR, CHANNEL_FACTOR)
 
 
 # ---------------------------------------------------------------------------
@@ -492,7 +488,7 @@ class ChannelSimulation:
     # -- setup -------------------------------------------------------------
     def setup(self):
         from pastex.engine.engine import ParticleEngine
-        from pastex.engine.packing import bidisperse_counts
+        from pastex.engine.packing import number_share
 
         case, c, p = self.case, self.case.channel, self.case.paste
         self.eng = eng = ParticleEngine(log=lammps_log_path(self.out, case.output))
@@ -504,8 +500,7 @@ class ChannelSimulation:
                       "neigh_modify delay 0 every 1 check yes"])
         rows, per_row, _ = _steps(case, self.plan)
         eng.commands(thermo_commands(case.output, case.run.compaction_steps + rows * per_row))
-        n1, n2 = bidisperse_counts(10000, p.diameters, p.small_share, p.basis)
-        pos, full, shrink = self._fill(n1 / (n1 + n2))
+        pos, full, shrink = self._fill(number_share(p.diameters, p.small_share, p.basis))
         n = len(pos)
         types = np.where(np.isclose(full, p.diameters[0]), 1, 2)
         eng.lmp.create_atoms(n, list(range(1, n + 1)), types.tolist(), np.ravel(pos).tolist())

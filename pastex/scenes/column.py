@@ -178,7 +178,7 @@ class ColumnSimulation:
     # -- setup ----------------------------------------------------------------
     def setup(self):
         from pastex.engine.engine import ParticleEngine
-        from pastex.engine.packing import bidisperse_counts
+        from pastex.engine.packing import number_share
         from pastex.scenes.extrusion import random_fill
 
         case, c = self.case, self.case.column
@@ -194,9 +194,9 @@ class ColumnSimulation:
         rw = 0.5 * c.wall_diameter
         base = _plane(c.width, c.depth, -rw, c.wall_diameter)
         piston = _plane(c.width, c.depth, fill_h + rw + 0.05, c.wall_diameter)
-        n1, n2 = bidisperse_counts(10000, p.diameters, p.small_share, p.basis)
         pos, diam = random_fill([0.75, 0.55, 0.0], [c.width - 0.75, fill_h - 0.55, c.depth],
-                                p.diameters, n1 / (n1 + n2), self.rng, _RANDOM_FILL, c.depth)
+                                p.diameters, number_share(p.diameters, p.small_share, p.basis),
+                                self.rng, _RANDOM_FILL, c.depth)
         types = np.concatenate([np.full(len(base), _BASE), np.full(len(piston), _PISTON),
                                 np.where(diam == p.diameters[0], 1, 2)])
         allpos = np.concatenate([base, piston, pos])

@@ -226,6 +226,13 @@ def _mean_particle_volume(paste: PasteSection) -> float:
     return math.pi / 6 * (n1 * paste.diameters[0] ** 3 + n2 * paste.diameters[1] ** 3) / (n1 + n2)
 
 
+def _number_share(paste: PasteSection) -> float:
+    """Share of small particles by number [-]."""
+    from pastex.engine.packing import number_share
+
+    return number_share(paste.diameters, paste.small_share, paste.basis)
+
+
 def characteristic_rate(case: ExtrusionCase) -> float:
     """Die wall shear-rate estimate ``2 V_die / W`` [1/time] used to choose the mass.
 
@@ -304,8 +311,6 @@ DIE_PRODUCTION_FACTOR = 0.48
 DIE_PREPARATION_FACTOR = 0.55
 #: production speed coupled over uncoupled (benchmarks/RESULTS.md, coupling overhead)
 COUPLED_FACTOR = 0.8
-#: start-up of a run: imports, LAMMPS, the mesh [s]
-STARTUP_SECONDS = 2.0
 
 
 def wall_time_estimate(case: ExtrusionCase, plan=None, probe: bool | None = None) -> dict:
@@ -319,11 +324,9 @@ def wall_time_estimate(case: ExtrusionCase, plan=None, probe: bool | None = None
     Returns
     -------
     dict
-        ``estimated_wall_time_s`` [s], ``estimated_preparation_s`` [s],
-        ``measured_speed`` [particle-steps/s] (the probe's production speed)
-        and ``speed_source`` ("probe", "stored" or "static").
+        As :func:`pastex.cost.estimate`.
     """
-    from pastex.cost import measured_speed
+    from pastex.cost import estimate, measured_speed
     from pastex.rheology import jamming_fraction
 
     plan = plan or time_step_plan(case)
@@ -338,30 +341,16 @@ def wall_time_estimate(case: ExtrusionCase, plan=None, probe: bool | None = None
         phi = max(phi, float(jamming_fraction(case.contact.friction)))
     speed = measured_speed(case.contact.model(case.die.wall_friction),
                            case.lubrication.as_model(), case.paste.diameters,
-                           _number_share_of(case.paste), phi, plan.density,
+                           _number_share(case.paste), phi, plan.density,
                            plan.dt, characteristic_rate(case), static=_SPEED_ESTIMATE,
                            probe=probe)
     n_mean = n
     if case.drive.kind == "ram":
         swept = case.stroke * g.barrel_width * g.depth * case.paste.fill_fraction
         n_mean = max(0.5 * n, n - 0.5 * swept / _mean_particle_volume(case.paste))
-    prep = n * (case.run.compaction_steps + _SETTLE_STEPS) / (speed.preparation
-                                                              * DIE_PREPARATION_FACTOR)
-    prod = n_mean * steps / (speed.production * DIE_PRODUCTION_FACTOR
-                             * (COUPLED_FACTOR if case.coupling.enabled else 1.0))
-    return {"estimated_wall_time_s": STARTUP_SECONDS + prep + prod,
-            "estimated_preparation_s": prep, "measured_speed": speed.production,
-            "speed_source": speed.source}
-
-
-def _number_share_of(paste) -> float:
-    """Share of small particles by number [-]."""
-    if paste.basis == "number":
-        return paste.small_share
-    from pastex.engine.packing import bidisperse_counts
-
-    n1, n2 = bidisperse_counts(10000, paste.diameters, paste.small_share, "volume")
-    return n1 / (n1 + n2)
+    production = DIE_PRODUCTION_FACTOR * (COUPLED_FACTOR if case.coupling.enabled else 1.0)
+    return estimate(speed, n * (case.run.compaction_steps + _SETTLE_STEPS), n_mean * steps,
+                    DIE_PREPARATION_FACTOR, production)
 
 
 def advise(case: ExtrusionCase) -> dict:
@@ -433,6 +422,26 @@ def advise(case: ExtrusionCase) -> dict:
 # initial fill
 
 
+def _sphere_count(volume: float, diameters, small_share: float) -> float:
+    """Spheres of ``volume`` [d^3] in all at number share ``small_share`` [-]."""
+    v_small, v_large = (np.pi / 6 * x ** 3 for x in diameters)
+    return volume / (small_share * v_small + (1.0 - small_share) * v_large)
+
+
+def _share_to_draw(small_share: float, total: float, have) -> tuple[float, np.ndarray]:
+    """Number share of small spheres to draw next, and what is missing of each size [-].
+
+    ``total`` spheres at ``small_share``, of which ``have`` (small, large)
+    are placed: the draw makes up what is missing of each, so that a size
+    rejected more often still reaches its count (``small_share`` once
+    nothing is missing).
+    """
+    missing = np.maximum(np.array([small_share, 1.0 - small_share]) * total
+                         - np.asarray(have, float), 0.0)
+    share = missing[0] / missing.sum() if missing.sum() > 0 else small_share
+    return share, missing
+
+
 def random_fill(lo, hi, diameters, small_share, rng, target_fraction, depth,
                 existing=None, existing_radius=None, gap=0.02, batches=400):
     """Random sequential addition of non-overlapping spheres in a box.
@@ -489,16 +498,13 @@ def random_fill(lo, hi, diameters, small_share, rng, target_fraction, depth,
     # excluded volume), so each batch draws its sizes in proportion to what
     # is still missing of each, or the fill ends up rich in small spheres
     # (0.73 small by number for 0.5 asked, on the small die at phi = 0.62)
-    v_small, v_large = (np.pi / 6 * x ** 3 for x in diameters)
-    n_target = target_fraction * box_vol / (small_share * v_small + (1 - small_share) * v_large)
-    want = np.array([small_share, 1.0 - small_share]) * n_target
+    n_target = _sphere_count(target_fraction * box_vol, diameters, small_share)
     have = np.zeros(2)
     batch = max(64, int(target_fraction * box_vol / (np.pi / 6 * np.mean(np.power(diameters, 3))) / 4))
     for _ in range(batches):
         if placed >= target_fraction * box_vol:
             break
-        missing = np.maximum(want - have, 0.0)
-        share = missing[0] / missing.sum() if missing.sum() > 0 else small_share
+        share, missing = _share_to_draw(small_share, n_target, have)
         cand = lo + rng.random((batch, 3)) * (hi - lo)
         rc = 0.5 * np.where(rng.random(batch) < share, diameters[0], diameters[1])
         allp = np.concatenate([pos, cand]) - origin
@@ -932,7 +938,7 @@ class ExtrusionRun:
         from pastex.watchdog import Watchdog
 
         case, g = self.case, self.geom
-        share = self._number_share()
+        share = _number_share(self.case.paste)
         mean_d = share * self.diam[0] + (1.0 - share) * self.diam[1]
         if case.drive.kind == "ram":
             v_die, drive = case.drive.ram_velocity * g.contraction_ratio, "drive.ram_velocity"
@@ -1003,7 +1009,7 @@ class ExtrusionRun:
             nominal = (x1 - x0) * (y1 - y0)
             inner = (x1 - x0 - 2 * m) * (y1 - y0 - 2 * m)
             p, d = random_fill([x0 + m, y0 + m, 0.0], [x1 - m, y1 - m, g.depth],
-                               tuple(shrink * d for d in self.diam), self._number_share(),
+                               tuple(shrink * d for d in self.diam), _number_share(self.case.paste),
                                self.rng, shrink ** 3 * phi0 * nominal / inner, g.depth,
                                existing=np.concatenate(pos) if pos else None,
                                existing_radius=0.5 * shrink * np.concatenate(full) if full else None)
@@ -1049,9 +1055,6 @@ class ExtrusionRun:
         eng.command("velocity pastex_paste set 0 0 0")
         eng.run(_SETTLE_STEPS)
         eng.commands(["unfix pastex_prep_drag", "unfix pastex_prep_nve"])
-
-    def _number_share(self) -> float:
-        return _number_share_of(self.case.paste)
 
     # -- per-interval operations ----------------------------------------------
     def _paste_arrays(self):
@@ -1123,11 +1126,9 @@ class ExtrusionRun:
         small spheres interval by interval: the draw makes up what the refill
         so far lacks of each size, counting this refill's expected spheres.
         """
-        share = self._number_share()
-        v = np.pi / 6 * np.asarray(self.diam, float) ** 3
-        total = sum(self.refilled) + deficit / (share * v[0] + (1 - share) * v[1])
-        missing = np.maximum(np.array([share, 1 - share]) * total - self.refilled, 0.0)
-        return float(missing[0] / missing.sum()) if missing.sum() > 0 else share
+        share = _number_share(self.case.paste)
+        total = sum(self.refilled) + _sphere_count(deficit, self.diam, share)
+        return float(_share_to_draw(share, total, self.refilled)[0])
 
     # -- measurements ---------------------------------------------------------
     def _snapshot(self, binners, step):

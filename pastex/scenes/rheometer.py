@@ -585,9 +585,8 @@ RHEOMETER_FACTOR = 0.77
 
 def wall_time_estimate(case: RheometerCase, plan, steps: int, probe: bool | None = None) -> dict:
     """Wall time of a run of ``case`` on this machine [s] (see :mod:`pastex.cost`)."""
-    from pastex.cost import measured_speed
+    from pastex.cost import estimate, measured_speed
     from pastex.engine.packing import bidisperse_counts, particle_volume
-    from pastex.scenes.extrusion import STARTUP_SECONDS
 
     p = case.particles
     counts = bidisperse_counts(p.count, p.diameters, p.small_share, p.basis)
@@ -598,11 +597,7 @@ def wall_time_estimate(case: RheometerCase, plan, steps: int, probe: bool | None
     edge = (particle_volume(counts, p.diameters) / p.volume_fraction) ** (1.0 / 3.0)
     squeeze = (p.volume_fraction / min(0.2, p.volume_fraction)) ** (1.0 / 3.0) - 1.0
     prep_steps = max(2000, 400 * squeeze * edge / p.diameters[0] * 10) + 1000
-    prep = p.count * prep_steps / speed.preparation
-    prod = p.count * steps / (speed.production * RHEOMETER_FACTOR)
-    return {"estimated_wall_time_s": STARTUP_SECONDS + prep + prod,
-            "estimated_preparation_s": prep, "measured_speed": speed.production,
-            "speed_source": speed.source}
+    return estimate(speed, p.count * prep_steps, p.count * steps, 1.0, RHEOMETER_FACTOR)
 
 
 def advise(case: RheometerCase) -> dict:
