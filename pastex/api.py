@@ -54,7 +54,9 @@ def advise(case) -> dict:
     Parameters
     ----------
     case : str, Path, dict or case object
-        As for :func:`load_case`.
+        As for :func:`load_case`; or a sweep file (or its dict: a
+        ``[sweep]`` table and no ``scene``), for the cost of the whole sweep
+        (:func:`pastex.sweep.sweep_advice`).
 
     Returns
     -------
@@ -78,6 +80,11 @@ def advise(case) -> dict:
 
     from pastex.case import deprecations
 
+    sweep = _as_sweep(case)
+    if sweep is not None:
+        from pastex.sweep import sweep_advice
+
+        return sweep_advice(sweep)
     mod, case = _scene_and_case(case)
     advice = preflight(mod, case)
     advice["warnings"] = deprecations(case) + list(advice.get("warnings", []))
@@ -85,6 +92,27 @@ def advise(case) -> dict:
     if si is not None:
         advice["si"] = si
     return advice
+
+
+def _as_sweep(case):
+    """The validated sweep when ``case`` is a sweep file or its dict (a ``[sweep]``
+    table and no ``scene``), else None."""
+    from pastex.sweep import load_sweep
+
+    def is_sweep(data):
+        return isinstance(data, dict) and "sweep" in data and "scene" not in data
+
+    if isinstance(case, dict):
+        return load_sweep(data=case) if is_sweep(case) else None
+    if isinstance(case, (str, os.PathLike)) and Path(case).is_file():
+        from pastex.case import read_toml
+
+        try:
+            data = read_toml(case)
+        except InputError:
+            return None             # the case reader says what is wrong with it
+        return load_sweep(case) if is_sweep(data) else None
+    return None
 
 
 def run(case, out, *, overwrite: bool = False, quiet: bool = False,

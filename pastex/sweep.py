@@ -378,6 +378,65 @@ def load_sweep(path=None, data: dict | None = None, workers: int | None = None,
                  scheduler)
 
 
+def sweep_advice(sweep: Sweep) -> dict:
+    """What a sweep would cost, point by point, without running it (``pastex advise SWEEP``).
+
+    Parameters
+    ----------
+    sweep : Sweep
+        From :func:`load_sweep`.
+
+    Returns
+    -------
+    dict
+        ``kind`` ("sweep"), ``points`` and ``workers`` [-], ``executor``,
+        ``parallel`` (the points running at once: the workers, and for local
+        workers at most this machine's cores), ``point_estimates`` (per
+        point its ``name``, ``steps`` and ``estimated_wall_time_s`` [s], in
+        grid order), ``estimated_cpu_time_s`` [s] (their sum),
+        ``estimated_wall_time_s`` [s] (the longest points first, each on the
+        worker free first: how the pool hands them out), ``warnings`` (the
+        sweep's, one when the wall time exceeds a day, and each point's,
+        once, with the points it concerns) and ``null_reasons``.
+    """
+    import heapq
+
+    from pastex.scenes import load_case
+    from pastex.scenes.common import COST_WARNING_S
+    from pastex.scenes.limits import preflight
+
+    estimates, by_warning = [], {}
+    for point in sweep.points:
+        mod, pcase = load_case(data=point.case_data)
+        advice = preflight(mod, pcase)
+        estimates.append({"name": point.name, "steps": advice["steps"],
+                          "estimated_wall_time_s": advice["estimated_wall_time_s"]})
+        for w in advice.get("warnings", []):
+            if "more than a day" not in w:      # the sweep's own day warning below
+                by_warning.setdefault(w, []).append(point.name)
+    parallel = sweep.workers
+    if sweep.executor == "local":
+        parallel = max(1, min(sweep.workers, os.cpu_count() or 1))
+    free = [0.0] * min(parallel, max(len(estimates), 1))
+    for cost in sorted((e["estimated_wall_time_s"] for e in estimates), reverse=True):
+        heapq.heapreplace(free, free[0] + cost)
+    wall = max(free)
+    cpu = float(sum(e["estimated_wall_time_s"] for e in estimates))
+    warnings = list(sweep.warnings)
+    if wall > COST_WARNING_S:
+        warnings.append(f"the estimated wall time is {wall / 86400.0:.3g} days on {parallel} "
+                        f"worker(s) (more than a day): fewer points or replicates, more "
+                        f"workers (sweep.executor = \"dask\" on a cluster), or a cheaper "
+                        f"model (pastex advise on the case)")
+    for w, names in by_warning.items():
+        where = names[0] if len(names) == 1 else f"{len(names)} points ({names[0]}, ...)"
+        warnings.append(f"{where}: {w}")
+    return {"kind": "sweep", "source": sweep.source, "points": len(estimates),
+            "workers": sweep.workers, "executor": sweep.executor, "parallel": parallel,
+            "point_estimates": estimates, "estimated_cpu_time_s": cpu,
+            "estimated_wall_time_s": float(wall), "warnings": warnings, "null_reasons": {}}
+
+
 def _executor_choice(sweep: dict, executor, scheduler) -> tuple[str, str | None]:
     """``(executor, scheduler)`` from the ``[sweep]`` table and the command line."""
     flag = executor is not None

@@ -18,7 +18,9 @@ import json
 
 
 def add_arguments(parser):
-    parser.add_argument("case", nargs="?", help="case file (TOML); default: built-in demo")
+    parser.add_argument("case", nargs="?",
+                        help="case file (TOML), or a sweep file for the whole sweep's cost; "
+                        "default: built-in demo")
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.add_argument("--no-probe", action="store_true",
                         help="no timed probe of the force field: the cost estimate from a "
@@ -36,9 +38,31 @@ def run(args) -> int:
     advice = advise(args.case if args.case is not None else DEFAULT_CASE)
     if args.json:
         print(json.dumps(advice, indent=2, allow_nan=False))
+    elif advice.get("kind") == "sweep":
+        print(sweep_text(advice))
     else:
         print(text(advice))
     return 0
+
+
+def sweep_text(advice: dict) -> str:
+    """A sweep's advice: one line per point, then the totals and warnings."""
+    width = max(len(e["name"]) for e in advice["point_estimates"])
+    lines = [f"{'point':<{width}}  {'steps':>10}  estimated wall time"]
+    for e in advice["point_estimates"]:
+        lines.append(f"{e['name']:<{width}}  {e['steps']:>10d}  "
+                     f"{_duration(e['estimated_wall_time_s'])}")
+    cpu, wall = advice["estimated_cpu_time_s"], advice["estimated_wall_time_s"]
+    lines += ["",
+              f"points                  {advice['points']} on {advice['workers']} "
+              f"{advice['executor']} worker(s), {advice['parallel']} at once",
+              f"estimated_cpu_time_s    {cpu:.4g}  ({_duration(cpu)}, the points one "
+              "after another)",
+              f"estimated_wall_time_s   {wall:.4g}  ({_duration(wall)})"]
+    warnings = advice.get("warnings") or ["none"]
+    lines.append(f"warnings                {warnings[0]}")
+    lines += [f"{'':<24}{w}" for w in warnings[1:]]
+    return "\n".join(lines)
 
 
 def text(advice: dict) -> str:
@@ -81,7 +105,7 @@ def text(advice: dict) -> str:
 
 
 def _duration(seconds: float) -> str:
-    for unit, size in (("days", 86400.0), ("h", 3600.0)):
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
         if seconds >= size:
             return f"{seconds / size:.3g} {unit}"
-    return f"{seconds / 60.0:.3g} min"
+    return f"{seconds:.3g} s"
