@@ -126,8 +126,22 @@ def static_speeds():
         _STATIC.on = before
 
 
+@contextlib.contextmanager
+def no_probes():
+    """Within: stored figures are used, but nothing is probed (``pastex advise --no-probe``)."""
+    before = getattr(_STATIC, "no_probe", False)
+    _STATIC.no_probe = True
+    try:
+        yield
+    finally:
+        _STATIC.no_probe = before
+
+
 def probing_enabled() -> bool:
-    """Whether an estimate may run a probe (``PASTEX_PROBE`` is not 0)."""
+    """Whether an estimate may run a probe (``PASTEX_PROBE`` is not 0, not within
+    :func:`no_probes`)."""
+    if getattr(_STATIC, "no_probe", False):
+        return False
     return os.environ.get("PASTEX_PROBE", "1").strip().lower() not in ("0", "false", "no", "off")
 
 

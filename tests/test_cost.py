@@ -70,6 +70,19 @@ def test_no_probe_gives_the_static_estimate(tmp_path, calibration, monkeypatch):
     assert not calibration.exists()
 
 
+def test_advise_no_probe_flag_probes_nothing_and_leaves_the_environment(
+        tmp_path, calibration, capsys):
+    import os
+
+    from pastex.cli import main
+
+    assert main(["advise", str(_die(tmp_path)), "--json", "--no-probe"]) == 0
+    assert json.loads(capsys.readouterr().out)["speed_source"] == "static"
+    assert not calibration.exists()
+    assert os.environ["PASTEX_PROBE"] == "1"     # the flag lasts for that call only
+    assert pastex.advise(_die(tmp_path))["speed_source"] == "probe"
+
+
 def test_cost_grows_with_the_run(tmp_path, calibration):
     short = pastex.advise(_die(tmp_path, duration=5.0))
     long = pastex.advise(_die(tmp_path, duration=50.0))

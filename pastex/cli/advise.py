@@ -14,6 +14,7 @@ lubrication) is null, and ``null_reasons`` says why. The same from Python:
 
 from __future__ import annotations
 
+import contextlib
 import json
 
 
@@ -31,11 +32,10 @@ def run(args) -> int:
     from pastex.api import advise
     from pastex.scenes import DEFAULT_CASE
 
-    if args.no_probe:
-        import os
+    from pastex.cost import no_probes
 
-        os.environ["PASTEX_PROBE"] = "0"
-    advice = advise(args.case if args.case is not None else DEFAULT_CASE)
+    with no_probes() if args.no_probe else contextlib.nullcontext():
+        advice = advise(args.case if args.case is not None else DEFAULT_CASE)
     if args.json:
         print(json.dumps(advice, indent=2, allow_nan=False))
     elif advice.get("kind") == "sweep":
