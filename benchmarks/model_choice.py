@@ -21,12 +21,12 @@ migration number) against the uncoupled reference, ``cells1`` with 1 d
 pressure cells against ``coupled``'s 2 d.
 
 Each run is a ``pastex run`` child, kept in ``--out`` (a finished run's
-``summary.json`` is read instead of rerun: the study resumes, and can be
-split over sessions). Error of a variant = (mean over seeds - reference
-mean) / reference mean of the die velocity, the total pressure drop and the
-extrudate volume fraction, with its 3-standard-error band (the two means'
-standard errors combined); cost = production wall time over the
-reference's. Writes ``docs/figures/model_choice.png`` and
+``summary.json`` is read instead of rerun, and a killed run continues from
+its latest checkpoint: the study resumes, and can be split over sessions).
+Error of a variant = (mean over seeds - reference mean) / reference mean of
+the die velocity, the total pressure drop and the extrudate volume fraction,
+with its 3-standard-error band (the two means' standard errors combined);
+cost = production wall time over the reference's. Writes ``docs/figures/model_choice.png`` and
 ``benchmarks/model_choice.json``; the last stdout line is JSON.
 
 The run length matters: at 8 time units (the CI die's length) the
@@ -114,8 +114,11 @@ def run_one(out: Path, variant: str, seed: int, duration: float) -> dict:
     case = out / f"{name}.toml"
     case.write_text(case_text(variant, seed, duration))
     part = out / f"{name}.part"
-    subprocess.run([sys.executable, "-m", "pastex", "run", str(case), "--out", str(part),
-                    "--quiet"], check=True)
+    if not (part / "summary.json").exists():
+        # --resume: a run killed (end of a session, a time limit) continues from
+        # its latest checkpoint (every 10 min, docs/checkpoint.md), not from zero
+        subprocess.run([sys.executable, "-m", "pastex", "run", str(case), "--out", str(part),
+                        "--quiet", "--resume"], check=True)
     part.rename(target)
     print(f"{name}: done", file=sys.stderr, flush=True)
     return json.loads((target / "summary.json").read_text())
