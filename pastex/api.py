@@ -265,7 +265,9 @@ def _follow(mod, case, case_dict, output, resumes, resume_from=None):
 
     from pastex import parallel
 
-    with tempfile.TemporaryDirectory(prefix=f"pastex-rank{parallel.rank()}-") as scratch, \
+    remove_stale_scratch()
+    prefix = f"pastex-rank{parallel.rank()}-pid{os.getpid()}-"
+    with tempfile.TemporaryDirectory(prefix=prefix) as scratch, \
             contextlib.redirect_stderr(io.StringIO()):    # rank 0 warns for all
         work = Path(scratch) / "run"
         work.mkdir()
@@ -275,6 +277,45 @@ def _follow(mod, case, case_dict, output, resumes, resume_from=None):
         ckpt.work = work
         ckpt.resume_from = resume_from
         return mod.run(case, work, quiet=True, checkpoints=ckpt)
+
+
+def remove_stale_scratch(tmp=None) -> list[Path]:
+    """Remove the scratch directories of ranks whose process has died.
+
+    A rank's scratch (:func:`_follow`) is removed when its run ends, but not
+    when the job is killed outright (``MPI_Abort`` after a failure on another
+    rank, SIGKILL, a batch time limit); the next MPI run removes those whose
+    process (the pid in the name) no longer exists.
+
+    Parameters
+    ----------
+    tmp : path-like, optional
+        The directory the scratch lives in (default: :func:`tempfile.gettempdir`).
+
+    Returns
+    -------
+    list of Path
+        The directories removed.
+    """
+    import re
+    import shutil
+    import tempfile
+
+    removed = []
+    for path in Path(tmp or tempfile.gettempdir()).glob("pastex-rank*-pid*-*"):
+        m = re.fullmatch(r"pastex-rank\d+-pid(\d+)-.+", path.name)
+        if m is None or not path.is_dir() or path.stat().st_uid != os.getuid():
+            continue
+        try:
+            os.kill(int(m.group(1)), 0)
+            continue                # alive (or not ours to signal): leave it
+        except ProcessLookupError:
+            pass
+        except PermissionError:
+            continue
+        shutil.rmtree(path, ignore_errors=True)
+        removed.append(path)
+    return removed
 
 
 def with_deprecations(case, summary: dict, out_dir) -> None:

@@ -189,3 +189,21 @@ def test_a_two_rank_run_killed_in_a_checkpoint_write_resumes_on_two_ranks(run_py
     # the two intervals before the checkpoint: the same run on the same two ranks
     assert after[:2] == before[:2]
     assert [r["time"] for r in after] == [r["time"] for r in before]
+
+
+def test_scratch_of_a_dead_rank_is_removed_by_the_next_run(tmp_path):
+    """MPI_Abort or SIGKILL leaves a rank's scratch behind; the next run's ranks
+    remove the directories whose process is gone, and nothing else."""
+    from pastex.api import remove_stale_scratch
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = tmp_path / f"pastex-rank1-pid{dead.pid}-abcd"
+    (stale / "run").mkdir(parents=True)
+    (stale / "run" / "log.lammps").write_text("x")
+    alive = tmp_path / f"pastex-rank1-pid{os.getpid()}-efgh"
+    alive.mkdir()
+    other = tmp_path / "pastex-rank1-unrelated"
+    other.mkdir()
+    assert remove_stale_scratch(tmp_path) == [stale]
+    assert not stale.exists() and alive.exists() and other.exists()
