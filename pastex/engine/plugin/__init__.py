@@ -57,11 +57,13 @@ HYDRO_STRESS_COMPUTE = "stress/atom/lubricate/pastex"
 SOURCES = ("pair_lubricate_pastex.cpp", "pair_cohesion_pastex.cpp",
            "pair_contact_clm_pastex.cpp",
            "compute_stress_atom_lubricate_pastex.cpp",
+           "fix_nve_implicit_pastex.cpp",
            "lubricate_pastex_plugin.cpp", "kernel_weights_pastex.cpp")
 #: headers the sources include (part of the cache key)
 HEADERS = ("pair_lubricate_pastex.h", "pair_cohesion_pastex.h",
            "pair_contact_clm_pastex.h",
-           "compute_stress_atom_lubricate_pastex.h", "pastex_radii.h")
+           "compute_stress_atom_lubricate_pastex.h", "fix_nve_implicit_pastex.h",
+           "pastex_radii.h")
 
 #: compiler flags (part of the cache key); no -march=native, so a cache on a
 #: shared file system stays valid on every machine that reads it

@@ -1,7 +1,8 @@
 /* ----------------------------------------------------------------------
    pastex: registration of pair styles lubricate/pastex, cohesion/pastex and
-   contact/clm/pastex and of compute stress/atom/lubricate/pastex (its per-atom
-   stress) as a LAMMPS plugin.
+   contact/clm/pastex, of compute stress/atom/lubricate/pastex (its per-atom
+   stress) and of fix nve/implicit/pastex (its squeeze taken implicitly) as a
+   LAMMPS plugin.
 
    The lammps wheel ships no lammpsplugin.h, so the C interface that
    LAMMPS's "plugin load" expects is declared here; its layout must match
@@ -10,6 +11,7 @@
 
 #include "lammps.h"
 #include "compute_stress_atom_lubricate_pastex.h"
+#include "fix_nve_implicit_pastex.h"
 #include "pair_cohesion_pastex.h"
 #include "pair_contact_clm_pastex.h"
 #include "pair_lubricate_pastex.h"
@@ -53,6 +55,11 @@ static Pair *contact_clm_pastex_creator(LAMMPS *lmp)
   return new PairContactClmPastex(lmp);
 }
 
+static Fix *nve_implicit_pastex_creator(LAMMPS *lmp, int argc, char **argv)
+{
+  return new FixNVEImplicitPastex(lmp, argc, argv);
+}
+
 static Compute *stress_atom_lubricate_pastex_creator(LAMMPS *lmp, int argc, char **argv)
 {
   return new ComputeStressAtomLubricatePastex(lmp, argc, argv);
@@ -89,5 +96,11 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   plugin.name = "stress/atom/lubricate/pastex";
   plugin.info = "per-atom stress of pair style lubricate/pastex alone (hydrodynamic part)";
   plugin.creator.v2 = (lammpsplugin_factory2 *) &stress_atom_lubricate_pastex_creator;
+  (*register_plugin)(&plugin, lmp);
+
+  plugin.style = "fix";
+  plugin.name = "nve/implicit/pastex";
+  plugin.info = "pastex integrator: lubrication squeeze backward in time, the rest forward";
+  plugin.creator.v2 = (lammpsplugin_factory2 *) &nve_implicit_pastex_creator;
   (*register_plugin)(&plugin, lmp);
 }

@@ -46,6 +46,7 @@
 #include "error.h"
 #include "force.h"
 #include "memory.h"
+#include "modify.h"
 #include "neigh_list.h"
 #include "neighbor.h"
 #include "update.h"
@@ -79,6 +80,7 @@ PairLubricatePastex::PairLubricatePastex(LAMMPS *lmp) : Pair(lmp)
   active = nullptr;
   maxactive = 0;
   vatom_step = -1;
+  implicit_squeeze = 0;
   vatom_nlocal = vatom_nghost = -1;
 }
 
@@ -124,10 +126,10 @@ void PairLubricatePastex::allocate()
 
 void PairLubricatePastex::settings(int narg, char **arg)
 {
-  if (narg != 4 && narg != 6)
+  if (narg < 4 || narg % 2 != 0)
     error->all(FLERR,
-               "Illegal pair_style lubricate/pastex command: "
-               "expected eta_f h_min h_max full|simple|jeffrey [velocity surface|centre]");
+               "Illegal pair_style lubricate/pastex command: expected eta_f h_min h_max "
+               "full|simple|jeffrey [velocity surface|centre] [squeeze explicit|implicit]");
   eta = utils::numeric(FLERR, arg[0], false, lmp);
   hmin = utils::numeric(FLERR, arg[1], false, lmp);
   hmax = utils::numeric(FLERR, arg[2], false, lmp);
@@ -141,17 +143,30 @@ void PairLubricatePastex::settings(int narg, char **arg)
     error->all(FLERR, "Pair lubricate/pastex model must be 'full', 'simple' or 'jeffrey', not '{}'",
                arg[3]);
   velocity = SURFACE;
-  if (narg == 6) {
-    if (strcmp(arg[4], "velocity") != 0)
-      error->all(FLERR, "Illegal pair_style lubricate/pastex keyword '{}': expected 'velocity'",
-                 arg[4]);
-    if (strcmp(arg[5], "surface") == 0)
-      velocity = SURFACE;
-    else if (strcmp(arg[5], "centre") == 0)
-      velocity = CENTRE;
-    else
-      error->all(FLERR, "Pair lubricate/pastex velocity must be 'surface' or 'centre', not '{}'",
-                 arg[5]);
+  implicit_squeeze = 0;
+  for (int iarg = 4; iarg < narg; iarg += 2) {
+    if (strcmp(arg[iarg], "velocity") == 0) {
+      if (strcmp(arg[iarg + 1], "surface") == 0)
+        velocity = SURFACE;
+      else if (strcmp(arg[iarg + 1], "centre") == 0)
+        velocity = CENTRE;
+      else
+        error->all(FLERR, "Pair lubricate/pastex velocity must be 'surface' or 'centre', not '{}'",
+                   arg[iarg + 1]);
+    } else if (strcmp(arg[iarg], "squeeze") == 0) {
+      if (strcmp(arg[iarg + 1], "explicit") == 0)
+        implicit_squeeze = 0;
+      else if (strcmp(arg[iarg + 1], "implicit") == 0)
+        implicit_squeeze = 1;
+      else
+        error->all(FLERR,
+                   "Pair lubricate/pastex squeeze must be 'explicit' or 'implicit', not '{}'",
+                   arg[iarg + 1]);
+    } else {
+      error->all(FLERR,
+                 "Illegal pair_style lubricate/pastex keyword '{}': expected velocity or squeeze",
+                 arg[iarg]);
+    }
   }
   if (eta <= 0.0) error->all(FLERR, "Pair lubricate/pastex: eta_f must be > 0");
   if (hmin <= 0.0) error->all(FLERR, "Pair lubricate/pastex: h_min must be > 0");
@@ -199,6 +214,28 @@ void PairLubricatePastex::init_style()
 
   neighbor->add_request(this);    // half list, newton on or off
   type_radii();
+  if (implicit_squeeze && modify->get_fix_by_style("^nve/implicit/pastex$").empty())
+    error->all(FLERR, "Pair lubricate/pastex squeeze implicit needs fix nve/implicit/pastex "
+                      "to integrate the squeeze (without it the squeeze force is lost)");
+}
+
+/* ---------------------------------------------------------------------- */
+
+double PairLubricatePastex::squeeze_coeff(double rsq, double radi, double radj, int itype,
+                                          int jtype)
+{
+  Coeffs cpair;
+  const Coeffs *c = &table[itype][jtype];
+  if (radi != c->ri || radj != c->rj) {
+    pair_coeffs(radi, radj, model, hmax, cpair);
+    c = &cpair;
+  }
+  if (rsq >= c->rout2) return 0.0;
+  double h = sqrt(rsq) - c->radsum;
+  const double hfloor = hmin * c->dij;
+  if (h < hfloor) h = hfloor;
+  const double xi = h * c->inv_radsum2;
+  return c->sq0 / h + (c->sq1 + c->sq2 * xi) * (-log(xi));
 }
 
 /* ----------------------------------------------------------------------
@@ -448,9 +485,6 @@ void PairLubricatePastex::compute(int eflag, int vflag)
       const double ty = nz * fx - nx * fz;
       const double tz = nx * fy - ny * fx;
 
-      fi0 += fx;
-      fi1 += fy;
-      fi2 += fz;
       ti0 -= levi * tx;
       ti1 -= levi * ty;
       ti2 -= levi * tz;
@@ -470,12 +504,20 @@ void PairLubricatePastex::compute(int eflag, int vflag)
         ti2 -= pi_c * pwz;
       }
 
+      // squeeze implicit: the normal squeeze, -6 pi eta A_sq dv_n n, is left to
+      // fix nve/implicit/pastex (the virial below still has it)
+      const double sqn = implicit_squeeze ? six_pi_eta * asq * dvn : 0.0;
+      const double fax = fx + sqn * nx, fay = fy + sqn * ny, faz = fz + sqn * nz;
+      fi0 += fax;
+      fi1 += fay;
+      fi2 += faz;
+
       if (newton_pair || j < nlocal) {
         double *const fj = f + 3 * j;
         double *const tj = torque + 3 * j;
-        fj[0] -= fx;
-        fj[1] -= fy;
-        fj[2] -= fz;
+        fj[0] -= fax;
+        fj[1] -= fay;
+        fj[2] -= faz;
         tj[0] += pj_c * pwx - levj * tx;
         tj[1] += pj_c * pwy - levj * ty;
         tj[2] += pj_c * pwz - levj * tz;

@@ -2,6 +2,7 @@
    pastex: pairwise lubrication between unequal spheres, a LAMMPS plugin.
 
    pair_style lubricate/pastex eta_f h_min h_max full|simple|jeffrey
+              [velocity surface|centre] [squeeze explicit|implicit]
    pair_coeff I J [cutoff]
 
    h_min and h_max are in units of d_ij = d_i d_j / (d_i + d_j).
@@ -57,6 +58,15 @@ class PairLubricatePastex : public Pair {
   // these through extract(), see there).
   bigint vatom_step;
   int vatom_nlocal, vatom_nghost;
+
+  // 1 ("squeeze implicit"): compute() leaves the normal squeeze force out of
+  // f (it still tallies it in the virial) for fix nve/implicit/pastex, which
+  // integrates it backward in time
+  int implicit_squeeze;
+  double viscosity() const { return eta; }
+  // A_sq [length] of a pair at squared centre distance rsq (6 pi eta A_sq is
+  // its squeeze resistance); 0 outside the outer cutoff
+  double squeeze_coeff(double rsq, double radi, double radj, int itype, int jtype);
 
  protected:
   enum { FULL = 0, SIMPLE = 1, JEFFREY = 2 };
