@@ -251,6 +251,7 @@ def _timed_run(eng, particles: int, seconds: float) -> float:
 def _probe(contact, lubrication, diameters, number_share, phi, density, dt, rate):
     """Time the production model and the preparation springs on a periodic box."""
     from pastex.engine.engine import ParticleEngine
+    from pastex.engine.forcefield import integrator_command
     from pastex.engine.packing import build_packing
 
     n = PROBE_PARTICLES
@@ -270,6 +271,9 @@ def _probe(contact, lubrication, diameters, number_share, phi, density, dt, rate
         preparation = _timed_run(eng, n, 0.3 * PROBE_SECONDS)
         eng.commands(["unfix pastex_probe_drag", "velocity all set 0 0 0"])
         eng.set_force_field(contact, lubrication, {1: diameters[0], 2: diameters[1]})
+        if lubrication.squeeze == "implicit":
+            eng.commands(["unfix pastex_probe_nve",
+                          integrator_command("pastex_probe_nve", "all", lubrication)])
         eng.commands([f"timestep {dt:.17g}",
                       f"velocity all ramp vx {-0.5 * rate * edge:.17g} {0.5 * rate * edge:.17g} "
                       f"y 0 {edge:.17g} sum no units box",

@@ -65,7 +65,8 @@ def _build(pts, diam, box, v0, dt, *, implicit=True, newton="on", frozen=(), til
     if shear_rate:
         cmds.append(f"fix shear all deform 1 xy erate {shear_rate} remap v")
     if fix:
-        cmds.append(f"fix integ mobile {'nve/implicit/pastex ' + fix_args if implicit else 'nve/sphere'}")
+        style = f"nve/implicit/pastex {fix_args}" if implicit else "nve/sphere"
+        cmds.append(f"fix integ mobile {style}")
     for c in cmds:
         lmp.command(c)
     return lmp
@@ -178,6 +179,7 @@ def test_a_sheared_boundary_adds_the_shear_velocity_to_the_images():
     cell = np.array([[hi[0] - lo[0], 0.0, 0.0], [xy, hi[1] - lo[1], 0.0],
                      [0.0, 0.0, hi[2] - lo[2]]])
     pts = x0
+
     def offsets(image):
         # j's image shifted by -image cells (d = x_i - x_j - image @ cell): its
         # velocity is v_j + image_y * (rate * box) along x
@@ -261,3 +263,25 @@ def test_pair_and_fix_refuse_to_run_one_without_the_other():
     with pytest.raises(Exception, match="squeeze implicit"):
         lmp.command("run 1")
     lmp.close()
+
+
+def test_atoms_outside_the_group_keep_the_squeeze_force():
+    """Walls and rams (not in the fix's group) feel the squeeze as before: their
+    forces, by which pastex measures wall stresses and ram forces, are the same
+    with the squeeze implicit as explicit; the group's lack exactly it."""
+    rng = np.random.default_rng(8)
+    pts, diam, box = _lattice(rng, n_side=3)
+    n = len(pts)
+    v0 = rng.normal(0.0, 1.0, (n, 3))
+    frozen = (0, 4, 13)
+    forces = {}
+    for implicit in (True, False):
+        lmp = _build(pts, diam, box, v0, 1e-3, implicit=implicit, frozen=frozen)
+        lmp.command("run 0")
+        forces[implicit] = _get(lmp, "f", n)
+        lmp.close()
+    frozen = list(frozen)
+    np.testing.assert_allclose(forces[True][frozen], forces[False][frozen], rtol=1e-12,
+                               atol=1e-12 * np.abs(forces[False]).max())
+    mobile = [k for k in range(n) if k not in frozen]
+    assert np.abs(forces[True][mobile] - forces[False][mobile]).max() > 1.0

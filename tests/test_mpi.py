@@ -79,9 +79,12 @@ def _relative(a, b):
     return abs(a - b) / max(abs(a), abs(b))
 
 
-def test_shear_flow_on_two_ranks_follows_the_one_rank_run(run_python, tmp_path):
+@pytest.mark.parametrize("squeeze", ["explicit", "implicit"])
+def test_shear_flow_on_two_ranks_follows_the_one_rank_run(run_python, tmp_path, squeeze):
+    """Also with the squeeze implicit: its solve's pairs across the ranks'
+    boundary, and its dot products, are exchanged (fix nve/implicit/pastex)."""
     case = tmp_path / "shear.toml"
-    case.write_text(RHEOMETER)
+    case.write_text(RHEOMETER.replace('model = "full"', f'model = "full"\nsqueeze = "{squeeze}"'))
     one = _pastex_run(run_python, tmp_path, case, "one", 1)
     two = _pastex_run(run_python, tmp_path, case, "two", 2)
     assert two["steps"] == one["steps"] > 10000

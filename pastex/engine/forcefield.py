@@ -41,6 +41,12 @@ LUBRICATION_KINDS = ("full", "simple", "jeffrey", "lammps_poly", "none")
 PLUGIN_KINDS = ("full", "simple", "jeffrey")
 #: relative velocity of the shear term (``LubricationModel.velocity``)
 VELOCITY_KINDS = ("surface", "centre")
+#: how the normal squeeze term is integrated in time (plugin kinds): explicit
+#: with the rest (velocity Verlet, ``fix nve/sphere``) or backward in time
+#: (``fix nve/implicit/pastex``, docs/time-step.md)
+SQUEEZE_KINDS = ("explicit", "implicit")
+#: relative residual of the implicit squeeze solve
+IMPLICIT_TOLERANCE = 1e-10
 
 #: LAMMPS pair styles that can carry the contact model
 CONTACT_STYLES = ("auto", "granular", "gran/hooke/history")
@@ -199,6 +205,10 @@ class LubricationModel:
         points of closest approach, spins included; frame invariant) or
         ``centre`` (v_i - v_j, as printed in seed eqs. 2.2b and 4.1a). Plugin
         kinds only.
+    squeeze : str
+        ``explicit`` (with the other forces) or ``implicit`` (backward in
+        time by ``fix nve/implicit/pastex``: no lubrication limit on the
+        step from the squeeze). Plugin kinds only.
     """
 
     viscosity: float
@@ -206,6 +216,7 @@ class LubricationModel:
     h_max: float = 0.05
     kind: str = "full"
     velocity: str = "surface"
+    squeeze: str = "explicit"
 
     def __post_init__(self):
         if self.kind not in LUBRICATION_KINDS:
@@ -214,12 +225,28 @@ class LubricationModel:
             raise ValueError(f"lubrication velocity {self.velocity!r} not in {VELOCITY_KINDS}")
         if self.velocity != "surface" and self.kind not in PLUGIN_KINDS:
             raise ValueError(f"lubrication velocity {self.velocity!r} needs one of {PLUGIN_KINDS}")
+        if self.squeeze not in SQUEEZE_KINDS:
+            raise ValueError(f"lubrication squeeze {self.squeeze!r} not in {SQUEEZE_KINDS}")
+        if self.squeeze != "explicit" and self.kind not in PLUGIN_KINDS:
+            raise ValueError(f"lubrication squeeze {self.squeeze!r} needs one of {PLUGIN_KINDS}")
         if self.kind in PLUGIN_KINDS and not self.h_max < 1.0:
             # the pair style's log(1/xi) terms need the gap ratio xi < h_max < 1; it
             # refuses h_max >= 1 once LAMMPS is running: refuse it here, by the key
             raise InputError(f"lubrication.h_max = {self.h_max:g} must be below 1 (units of "
                              f"d_ij) for lubrication.model = {self.kind!r}: the pair style's "
                              "expansions hold for gaps below one reduced diameter")
+
+
+def integrator_command(fix_id: str, group: str, lubrication: LubricationModel | None) -> str:
+    """The ``fix`` that integrates ``group`` under this lubrication.
+
+    ``nve/sphere`` (velocity Verlet), or ``nve/implicit/pastex`` when the
+    squeeze is implicit (the plugin must be loaded; the pair style then leaves
+    the squeeze to this fix).
+    """
+    if lubrication is not None and lubrication.squeeze == "implicit":
+        return f"fix {fix_id} {group} nve/implicit/pastex tol {IMPLICIT_TOLERANCE:g}"
+    return f"fix {fix_id} {group} nve/sphere"
 
 
 def reduced_diameter(d_i: float, d_j: float) -> float:
@@ -290,6 +317,7 @@ def pair_commands(contact: ContactModel, lubrication: LubricationModel,
                 f"{lubrication.viscosity:.17g} {lubrication.h_min:.17g} "
                 f"{lubrication.h_max:.17g} {kind}"
                 + ("" if lubrication.velocity == "surface" else f" velocity {lubrication.velocity}")
+                + ("" if lubrication.squeeze == "explicit" else " squeeze implicit")
                 + cohesion]
         prefix = f"{style} "
     if style == "gran/hooke/history":

@@ -126,6 +126,8 @@ def lubrication_time_step(diameters, density: float, lubrication: LubricationMod
     """
     if lubrication.kind == "none":
         return math.inf
+    if getattr(lubrication, "squeeze", "explicit") == "implicit":
+        return _tangential_time_step(diameters, density, lubrication, safety, frozen_diameters)
     from pastex.engine.lubrication import squeeze_resistance
 
     lam = 0.0
@@ -147,6 +149,46 @@ def lubrication_time_step(diameters, density: float, lubrication: LubricationMod
             z = math.ceil(0.5 * kissing_number(di, dj))
             lam = max(lam, z * c / mi)
     return safety * 2.0 / lam
+
+
+def _tangential_time_step(diameters, density, lubrication, safety, frozen_diameters):
+    """The same bound for the terms an implicit squeeze leaves explicit [time].
+
+    The shear dashpot 6 pi eta A_sh acts on the surface velocity difference,
+    to which a sphere's translation contributes with its mass m and its spin
+    with I / lever^2 (I = 0.4 m a^2), and the pump 8 pi eta A_pu on the spins
+    (inertia I): per sphere, with the worst shell as for the squeeze,
+    ``lambda <= z [6 pi eta A_sh (1/m_i + 1/sqrt(m_i m_j)) (1 + lever^2/(0.4 a^2))
+    + 8 pi eta A_pu (1/I_i + 1/sqrt(I_i I_j))]``. Both are ~ln(1/xi) where the
+    squeeze is ~1/xi: at h_min = 0.001 d_ij this bound is ~60 times the
+    squeeze's.
+    """
+    from pastex.engine.lubrication import resistances
+
+    kind = _reference_kind(lubrication.kind)
+    lam = 0.0
+
+    def rate(di, dj, mj, ij, shell):
+        ai, aj = 0.5 * di, 0.5 * dj
+        dij = reduced_diameter(di, dj)
+        r = resistances(ai, aj, lubrication.h_min * dij, lubrication.h_min,
+                        lubrication.h_max, kind)
+        mi = sphere_mass(di, density)
+        ii = 0.4 * mi * ai * ai
+        c_sh = 6.0 * math.pi * lubrication.viscosity * float(r.shear)
+        c_pu = 8.0 * math.pi * lubrication.viscosity * float(r.pump_i)
+        spin = 1.0 + float(r.lever_i) ** 2 / (0.4 * ai * ai)
+        other = 0.0 if mj is None else 1.0 / math.sqrt(mi * mj)
+        other_rot = 0.0 if ij is None else 1.0 / math.sqrt(ii * ij)
+        return shell * (c_sh * (1.0 / mi + other) * spin + c_pu * (1.0 / ii + other_rot))
+
+    for di in diameters:
+        for dj in diameters:
+            mj = sphere_mass(dj, density)
+            lam = max(lam, rate(di, dj, mj, 0.4 * mj * (0.5 * dj) ** 2, kissing_number(di, dj)))
+        for dj in frozen_diameters:
+            lam = max(lam, rate(di, dj, None, None, math.ceil(0.5 * kissing_number(di, dj))))
+    return safety * 2.0 / lam if lam > 0.0 else math.inf
 
 
 def _reference_kind(kind: str) -> str:

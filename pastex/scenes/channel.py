@@ -53,6 +53,7 @@ from typing import ClassVar
 import numpy as np
 
 from pastex.case import param, read_as_field
+from pastex.engine.forcefield import integrator_command
 from pastex.errors import InputError
 from pastex.scenes.common import (ContactSection, LogOutput, LubricationSection, TimeSection,
                                   drift_against_noise, block_mean, finished_advice,
@@ -610,7 +611,7 @@ class ChannelSimulation:
             f"set group pastex_ram mass {self.ram_mass / self.n_ram:.17g}",
             "velocity all set 0 0 0", "set group all omega 0 0 0", "reset_timestep 0",
             f"timestep {self.plan.dt:.17g}",
-            "fix pastex_nve pastex_paste nve/sphere",
+            integrator_command("pastex_nve", "pastex_paste", case.lubrication.as_model()),
             "fix pastex_ram_nve pastex_ram nve",
             f"fix pastex_ram_force pastex_ram aveforce {case.drive.force / self.n_ram:.17g} "
             "0.0 0.0",

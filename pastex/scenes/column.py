@@ -32,6 +32,7 @@ import numpy as np
 
 from pastex.case import param, read_as_field
 from pastex.coupling.section import CouplingSection
+from pastex.engine.forcefield import integrator_command
 from pastex.errors import InputError
 from pastex.scenes.common import (ContactSection, LogOutput, LubricationSection, finished_advice,
                                   lammps_log_path, thermo_commands)
@@ -265,6 +266,10 @@ class ColumnSimulation:
                             {1: case.paste.diameters[0], 2: case.paste.diameters[1],
                              _BASE: c.wall_diameter, _PISTON: c.wall_diameter},
                             wall_types=(_BASE, _PISTON))
+        if case.lubrication.as_model().squeeze == "implicit":
+            # the jamming's velocity Verlet hands over to the implicit squeeze
+            eng.commands(["unfix pastex_nve", integrator_command(
+                "pastex_nve", "pastex_paste", case.lubrication.as_model())])
         tau = c.damping_time or self.crossing_time()
         self.damping_time = tau
         m = case.paste.density * math.pi / 6 * case.paste.diameters[0] ** 3

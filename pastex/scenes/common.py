@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from pastex.case import param
-from pastex.engine.forcefield import (LUBRICATION_KINDS, PLUGIN_KINDS, VELOCITY_KINDS, ContactModel,
-                                      LubricationModel)
+from pastex.engine.forcefield import (LUBRICATION_KINDS, PLUGIN_KINDS, SQUEEZE_KINDS,
+                                      VELOCITY_KINDS, ContactModel, LubricationModel)
 from pastex.errors import InputError
 
 
@@ -52,8 +52,16 @@ class LubricationSection:
                           "closest points, spins included (frame invariant); centre: v_i - v_j "
                           "as printed in seed eqs. 2.2b and 4.1a (plugin models only)",
                           choices=VELOCITY_KINDS)
+    squeeze: str = param("explicit", "-", "time integration of the normal squeeze term: "
+                         "explicit: with the other forces (the step is then limited by the "
+                         "squeeze at h_min); implicit: backward in time, by a linear solve "
+                         "per step, which lifts that limit (docs/time-step.md, plugin models "
+                         "only)", choices=SQUEEZE_KINDS)
 
     def validate(self, prefix):
+        if self.squeeze != "explicit" and self.model not in PLUGIN_KINDS:
+            raise InputError(f"{prefix}.squeeze = {self.squeeze!r} needs a pastex model "
+                             f"({', '.join(PLUGIN_KINDS)}), not {prefix}.model = {self.model!r}")
         if self.velocity != "surface" and self.model not in PLUGIN_KINDS:
             raise InputError(f"{prefix}.velocity = {self.velocity!r} needs a pastex model "
                              f"({', '.join(PLUGIN_KINDS)}), not {prefix}.model = {self.model!r}")
@@ -63,7 +71,8 @@ class LubricationSection:
 
     def as_model(self) -> LubricationModel:
         return LubricationModel(viscosity=self.viscosity, h_min=self.h_min,
-                                h_max=self.h_max, kind=self.model, velocity=self.velocity)
+                                h_max=self.h_max, kind=self.model, velocity=self.velocity,
+                                squeeze=self.squeeze)
 
 
 @dataclass(frozen=True)

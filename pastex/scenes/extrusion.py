@@ -44,6 +44,7 @@ import numpy as np
 
 from pastex.case import param, read_as_field
 from pastex.coupling.section import CouplingSection
+from pastex.engine.forcefield import integrator_command
 from pastex.errors import InputError
 from pastex.geometries.die import PRESETS, SquareEntryDie
 from pastex.scenes.common import (ContactSection, DumpOutput, LubricationSection, TimeSection,
@@ -784,7 +785,7 @@ class ExtrusionRun:
                              _RAM: g.wall_diameter}, wall_types=(_WALL, _RAM))
         eng.commands([
             f"timestep {self.plan.dt:.17g}",
-            "fix pastex_nve pastex_paste nve/sphere",
+            integrator_command("pastex_nve", "pastex_paste", case.lubrication.as_model()),
             "compute pastex_sa pastex_paste stress/atom NULL pair",
         ])
         self.has_hydro = case.lubrication.model in ("full", "simple", "jeffrey")

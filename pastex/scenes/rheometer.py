@@ -38,6 +38,7 @@ from typing import ClassVar
 import numpy as np
 
 from pastex.case import Renamed, param, read_as_field
+from pastex.engine.forcefield import integrator_command
 from pastex.errors import InputError
 from pastex.scenes.common import (ContactSection, DumpOutput, LubricationSection, TimeSection,
                                   block_mean, drift_against_noise, dump_commands,
@@ -298,7 +299,8 @@ def run(case: RheometerCase, out_dir: Path, quiet: bool = False) -> dict:
         eng.set_force_field(case.contact.model(), case.lubrication.as_model(),
                             {1: p.diameters[0], 2: p.diameters[1]})
         comp = eng.stress_computes()
-        eng.commands([f"timestep {plan.dt:.17g}", "fix pastex_nve all nve/sphere",
+        eng.commands([f"timestep {plan.dt:.17g}",
+                      integrator_command("pastex_nve", "all", case.lubrication.as_model()),
                       *thermo_commands(case.output, total_steps)])
         if case.output.dump_stress:
             eng.command(dump_stress_compute())

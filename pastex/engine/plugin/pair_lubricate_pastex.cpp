@@ -44,6 +44,7 @@
 #include "comm.h"
 #include "domain.h"
 #include "error.h"
+#include "fix.h"
 #include "force.h"
 #include "memory.h"
 #include "modify.h"
@@ -81,6 +82,7 @@ PairLubricatePastex::PairLubricatePastex(LAMMPS *lmp) : Pair(lmp)
   maxactive = 0;
   vatom_step = -1;
   implicit_squeeze = 0;
+  implicit_groupbit = 0;
   vatom_nlocal = vatom_nghost = -1;
 }
 
@@ -214,9 +216,16 @@ void PairLubricatePastex::init_style()
 
   neighbor->add_request(this);    // half list, newton on or off
   type_radii();
-  if (implicit_squeeze && modify->get_fix_by_style("^nve/implicit/pastex$").empty())
-    error->all(FLERR, "Pair lubricate/pastex squeeze implicit needs fix nve/implicit/pastex "
-                      "to integrate the squeeze (without it the squeeze force is lost)");
+  implicit_groupbit = 0;
+  if (implicit_squeeze) {
+    const auto fixes = modify->get_fix_by_style("^nve/implicit/pastex$");
+    if (fixes.empty())
+      error->all(FLERR, "Pair lubricate/pastex squeeze implicit needs fix nve/implicit/pastex "
+                        "to integrate the squeeze (without it the squeeze force is lost)");
+    if (fixes.size() > 1)
+      error->all(FLERR, "Pair lubricate/pastex squeeze implicit: one fix nve/implicit/pastex");
+    implicit_groupbit = fixes[0]->groupbit;
+  }
 }
 
 /* ---------------------------------------------------------------------- */
@@ -382,6 +391,7 @@ void PairLubricatePastex::compute(int eflag, int vflag)
   double *const torque = atom->torque[0];
   const double *const radius = atom->radius;
   const int *const type = atom->type;
+  const int *const mask = atom->mask;
   const int nlocal = atom->nlocal;
   const int newton_pair = force->newton_pair;
 
@@ -504,20 +514,22 @@ void PairLubricatePastex::compute(int eflag, int vflag)
         ti2 -= pi_c * pwz;
       }
 
-      // squeeze implicit: the normal squeeze, -6 pi eta A_sq dv_n n, is left to
-      // fix nve/implicit/pastex (the virial below still has it)
+      // squeeze implicit: the normal squeeze, -6 pi eta A_sq dv_n n, of an atom
+      // of fix nve/implicit/pastex's group is left to it (the virial below
+      // still has it); an atom outside the group gets it here
       const double sqn = implicit_squeeze ? six_pi_eta * asq * dvn : 0.0;
-      const double fax = fx + sqn * nx, fay = fy + sqn * ny, faz = fz + sqn * nz;
-      fi0 += fax;
-      fi1 += fay;
-      fi2 += faz;
+      const double si = (mask[i] & implicit_groupbit) ? sqn : 0.0;
+      const double sj = (mask[j] & implicit_groupbit) ? sqn : 0.0;
+      fi0 += fx + si * nx;
+      fi1 += fy + si * ny;
+      fi2 += fz + si * nz;
 
       if (newton_pair || j < nlocal) {
         double *const fj = f + 3 * j;
         double *const tj = torque + 3 * j;
-        fj[0] -= fax;
-        fj[1] -= fay;
-        fj[2] -= faz;
+        fj[0] -= fx + sj * nx;
+        fj[1] -= fy + sj * ny;
+        fj[2] -= fz + sj * nz;
         tj[0] += pj_c * pwx - levj * tx;
         tj[1] += pj_c * pwy - levj * ty;
         tj[2] += pj_c * pwz - levj * tz;

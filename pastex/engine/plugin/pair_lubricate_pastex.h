@@ -60,9 +60,11 @@ class PairLubricatePastex : public Pair {
   int vatom_nlocal, vatom_nghost;
 
   // 1 ("squeeze implicit"): compute() leaves the normal squeeze force out of
-  // f (it still tallies it in the virial) for fix nve/implicit/pastex, which
+  // f of the atoms of fix nve/implicit/pastex's group (it still tallies it in
+  // the virial; atoms outside, walls or a ram, get it as before), and the fix
   // integrates it backward in time
   int implicit_squeeze;
+  int implicit_groupbit;    // the atoms whose squeeze that fix integrates
   double viscosity() const { return eta; }
   // A_sq [length] of a pair at squared centre distance rsq (6 pi eta A_sq is
   // its squeeze resistance); 0 outside the outer cutoff
