@@ -507,6 +507,7 @@ DIMENSIONLESS = (
     "relative_viscosity", "relative_viscosity_stderr", "contact_shear_fraction", "stress_ratio",
     "averaged_strain", "averaged_samples", "n_particles", "steps", "h_min", "h_max",
     "overlap_over_h_min", "wall_time_s", "production_wall_time_s", "paste_particle_steps",
+    "squeeze_iterations_per_step", "squeeze_solves_at_maxiter",
     "checkpoints", "contacts_per_particle", "frictional_contact_share",
     "force_balance", "force_balance_with_inertia", "velocity_asymmetry",
     "wall_volume_fraction", "centre_volume_fraction", "band_fraction", "fill_fraction",

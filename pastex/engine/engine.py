@@ -231,6 +231,27 @@ class ParticleEngine:
             return
         self.command(f"run {int(steps)}" + ("" if setup else " pre no") + " post no")
 
+    def squeeze_solver(self, fix_id: str, lubrication) -> dict:
+        """The implicit squeeze's solver figures for a summary (fix ``fix_id``).
+
+        Returns
+        -------
+        dict
+            ``lubrication_squeeze`` ("explicit" or "implicit"),
+            ``squeeze_iterations_per_step`` (conjugate-gradient iterations per
+            solve over the run [-], None when explicit) and
+            ``squeeze_solves_at_maxiter`` (solves that stopped at the
+            iteration limit [-], None when explicit).
+        """
+        kind = getattr(lubrication, "squeeze", "explicit")
+        out = {"lubrication_squeeze": kind, "squeeze_iterations_per_step": None,
+               "squeeze_solves_at_maxiter": None}
+        if kind == "implicit":
+            out["squeeze_iterations_per_step"] = float(
+                self.lmp.numpy.extract_fix(fix_id, 0, 1, 3))
+            out["squeeze_solves_at_maxiter"] = int(self.lmp.numpy.extract_fix(fix_id, 0, 1, 2))
+        return out
+
     @property
     def natoms(self) -> int:
         """Number of particles in the simulation."""

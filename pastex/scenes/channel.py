@@ -752,6 +752,7 @@ class ChannelSimulation:
             prog.update(k + 1, f"ram velocity {ram_v:.3g}")
         prog.close()
         summary = self._summary(rows, mean, avg_start, n_paste0, rows_n * per_row)
+        summary.update(self.eng.squeeze_solver("pastex_nve", self.case.lubrication.as_model()))
         summary["wall_time_s"] = time.perf_counter() - t0
         summary["production_wall_time_s"] = time.perf_counter() - t_prod
         write_csv(self.out / "timeseries.csv", rows)

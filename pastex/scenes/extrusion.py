@@ -1323,6 +1323,7 @@ class ExtrusionRun:
         profile = self._profile(fields)
         write_csv(self.out / "profiles.csv", profile)
         summary = self._summary(fields, rows, avg_start, steps)
+        summary.update(self.eng.squeeze_solver("pastex_nve", self.case.lubrication.as_model()))
         summary["wall_time_s"] = time.perf_counter() - t0
         # the same keys whether or not the run wrote checkpoints (a sweep's
         # points and library calls without them have the CLI run's summary)

@@ -357,9 +357,11 @@ def run(case: RheometerCase, out_dir: Path, quiet: bool = False) -> dict:
                 eng.command("undump pastex_dump")
         prog.close()
         n_particles = eng.natoms
+        solver = eng.squeeze_solver("pastex_nve", case.lubrication.as_model())
     finally:
         eng.close()
     summary = summarize(case, plan, rows, phi, n_particles, total_steps)
+    summary.update(solver)
     from pastex.engine.timestep import soft_warning
 
     soft = soft_warning(summary)

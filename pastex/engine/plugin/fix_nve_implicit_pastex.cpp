@@ -66,10 +66,11 @@ static constexpr double PI = 3.14159265358979323846;
 
 FixNVEImplicitPastex::FixNVEImplicitPastex(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), list(nullptr), pair(nullptr), npairs(0), maxpairs(0),
-    pair_i(nullptr), pair_j(nullptr), pair_k(nullptr), pair_n(nullptr), nmax(0),
+    pair_i(nullptr), pair_j(nullptr), pair_both(nullptr), pair_k(nullptr), pair_n(nullptr),
+    pair_g(nullptr), serial(0), nmax(0),
     work_p(nullptr), work_q(nullptr), known(nullptr), rhs(nullptr), res(nullptr),
     zvec(nullptr), diag(nullptr), comm_array(nullptr), comm_offsets(0), last_iterations(0),
-    last_residual(0.0), failures(0)
+    last_residual(0.0), failures(0), total_iterations(0), solves(0)
 {
   if (!atom->radius_flag || !atom->rmass_flag || !atom->omega_flag || !atom->torque_flag)
     error->all(FLERR, "Fix nve/implicit/pastex requires atom style sphere");
@@ -96,7 +97,7 @@ FixNVEImplicitPastex::FixNVEImplicitPastex(LAMMPS *lmp, int narg, char **arg) :
   comm_forward = 3;
   comm_reverse = 3;
   vector_flag = 1;
-  size_vector = 3;
+  size_vector = 4;
   extvector = 0;
 }
 
@@ -106,8 +107,10 @@ FixNVEImplicitPastex::~FixNVEImplicitPastex()
 {
   memory->destroy(pair_i);
   memory->destroy(pair_j);
+  memory->destroy(pair_both);
   memory->destroy(pair_k);
   memory->destroy(pair_n);
+  memory->destroy(pair_g);
   memory->destroy(work_p);
   memory->destroy(work_q);
   memory->destroy(known);
@@ -178,6 +181,9 @@ void FixNVEImplicitPastex::build_pairs(double dtk)
   const double *const radius = atom->radius;
   const int *const type = atom->type;
   const int *const mask = atom->mask;
+  const tagint *const tag = atom->tag;
+  const int nlocal = atom->nlocal;
+  const int newton = force->newton_pair;
   const int inum = list->inum;
   const int *const ilist = list->ilist;
   const int *const numneigh = list->numneigh;
@@ -189,12 +195,16 @@ void FixNVEImplicitPastex::build_pairs(double dtk)
     maxpairs = total;
     memory->destroy(pair_i);
     memory->destroy(pair_j);
+    memory->destroy(pair_both);
     memory->destroy(pair_k);
     memory->destroy(pair_n);
+    memory->destroy(pair_g);
     memory->create(pair_i, maxpairs, "nve/implicit/pastex:i");
     memory->create(pair_j, maxpairs, "nve/implicit/pastex:j");
+    memory->create(pair_both, maxpairs, "nve/implicit/pastex:both");
     memory->create(pair_k, maxpairs, "nve/implicit/pastex:k");
     memory->create(pair_n, 3 * maxpairs, "nve/implicit/pastex:n");
+    memory->create(pair_g, maxpairs, "nve/implicit/pastex:g");
   }
 
   npairs = 0;
@@ -213,12 +223,25 @@ void FixNVEImplicitPastex::build_pairs(double dtk)
       const double c = pair->squeeze_coeff(rsq, radius[i], radius[j], type[i], type[j]);
       if (c <= 0.0) continue;
       const double rinv = 1.0 / sqrt(rsq);
+      const double nx = delx * rinv, ny = dely * rinv, nz = delz * rinv;
+      const double *const gi = known + 3 * i;
+      const double *const gj = known + 3 * j;
+      int jj_owner = j;
+      if (serial && j >= nlocal) {
+        // a periodic image: its owner is here (the map points to owned atoms)
+        jj_owner = atom->map(tag[j]);
+        if (jj_owner < 0 || jj_owner >= nlocal)
+          error->one(FLERR, "Fix nve/implicit/pastex: the owner of image atom {} is missing",
+                     tag[j]);
+      }
       pair_i[npairs] = i;
-      pair_j[npairs] = j;
+      pair_j[npairs] = jj_owner;
+      pair_both[npairs] = (newton || j < nlocal) ? 1 : 0;
       pair_k[npairs] = dtk * c;
-      pair_n[3 * npairs] = delx * rinv;
-      pair_n[3 * npairs + 1] = dely * rinv;
-      pair_n[3 * npairs + 2] = delz * rinv;
+      pair_n[3 * npairs] = nx;
+      pair_n[3 * npairs + 1] = ny;
+      pair_n[3 * npairs + 2] = nz;
+      pair_g[npairs] = (gi[0] - gj[0]) * nx + (gi[1] - gj[1]) * ny + (gi[2] - gj[2]) * nz;
       npairs++;
     }
   }
@@ -233,6 +256,7 @@ void FixNVEImplicitPastex::build_pairs(double dtk)
 
 void FixNVEImplicitPastex::forward(double *array, int offsets)
 {
+  if (serial && !offsets) return;    // the pairs point at owned atoms only
   comm_array = array;
   comm_offsets = offsets;
   comm->forward_comm(this, 3);
@@ -240,7 +264,7 @@ void FixNVEImplicitPastex::forward(double *array, int offsets)
 
 void FixNVEImplicitPastex::reverse(double *array)
 {
-  if (!force->newton_pair) return;
+  if (serial || !force->newton_pair) return;
   comm_array = array;
   comm->reverse_comm(this, 3);
 }
@@ -304,14 +328,14 @@ void FixNVEImplicitPastex::apply(const double *p, double *q)
   const int nall = nlocal + atom->nghost;
   const int *const mask = atom->mask;
   const double *const rmass = atom->rmass;
-  const int newton = force->newton_pair;
 
   for (int i = 0; i < nlocal; i++) {
     const int g = mask[i] & groupbit;
     for (int k = 0; k < 3; k++) work_p[3 * i + k] = g ? p[3 * i + k] : 0.0;
   }
   forward(work_p, 0);
-  for (int m = 0; m < 3 * nall; m++) work_q[m] = 0.0;
+  const int nused = serial ? nlocal : nall;
+  for (int m = 0; m < 3 * nused; m++) work_q[m] = 0.0;
   for (int i = 0; i < nlocal; i++)
     if (mask[i] & groupbit)
       for (int k = 0; k < 3; k++) work_q[3 * i + k] = rmass[i] * work_p[3 * i + k];
@@ -327,7 +351,7 @@ void FixNVEImplicitPastex::apply(const double *p, double *q)
       work_q[3 * i + 1] += t * n[1];
       work_q[3 * i + 2] += t * n[2];
     }
-    if ((mask[j] & groupbit) && (newton || j < nlocal)) {
+    if ((mask[j] & groupbit) && pair_both[e]) {
       work_q[3 * j] -= t * n[0];
       work_q[3 * j + 1] -= t * n[1];
       work_q[3 * j + 2] -= t * n[2];
@@ -340,14 +364,12 @@ void FixNVEImplicitPastex::apply(const double *p, double *q)
   }
 }
 
-double FixNVEImplicitPastex::dot(const double *a, const double *b)
+void FixNVEImplicitPastex::reduce(double *values, int n)
 {
-  const int nlocal = atom->nlocal;
-  double s = 0.0;
-  for (int m = 0; m < 3 * nlocal; m++) s += a[m] * b[m];
-  double all = 0.0;
-  MPI_Allreduce(&s, &all, 1, MPI_DOUBLE, MPI_SUM, world);
-  return all;
+  if (comm->nprocs == 1) return;
+  double all[3];
+  MPI_Allreduce(values, all, n, MPI_DOUBLE, MPI_SUM, world);
+  for (int k = 0; k < n; k++) values[k] = all[k];
 }
 
 /* ---------------------------------------------------------------------- */
@@ -367,7 +389,6 @@ void FixNVEImplicitPastex::initial_integrate(int /*vflag*/)
   const int *const mask = atom->mask;
   const int nlocal = atom->nlocal;
   const int nall = nlocal + atom->nghost;
-  const int newton = force->newton_pair;
 
   // 1. explicit forces and torques; b = m v + dt f, the known velocities
   for (int i = 0; i < nlocal; i++) {
@@ -385,9 +406,10 @@ void FixNVEImplicitPastex::initial_integrate(int /*vflag*/)
       }
     }
   }
-  // the ghosts' positions as the owners' now are: an end_of_step fix (fix
-  // deform remap x) may have moved the owners since the last force compute
-  comm->forward_comm();
+  // the ghosts' positions as the owners' now are: fix deform (remap x, at the
+  // end of the last step) has moved the owners since the last force compute
+  if (domain->deform_flag) comm->forward_comm();
+  serial = (comm->nprocs == 1 && atom->map_style != 0) ? 1 : 0;
   forward(known, 1);    // ghosts: the owner's known part, plus a sheared image's offset
   build_pairs(dtf * 6.0 * PI * pair->viscosity());
 
@@ -397,17 +419,14 @@ void FixNVEImplicitPastex::initial_integrate(int /*vflag*/)
   for (int e = 0; e < npairs; e++) {
     const int i = pair_i[e], j = pair_j[e];
     const double *const n = pair_n + 3 * e;
-    const double *const gi = known + 3 * i;
-    const double *const gj = known + 3 * j;
     const double kk = pair_k[e];
-    const double t = kk * ((gi[0] - gj[0]) * n[0] + (gi[1] - gj[1]) * n[1] +
-                           (gi[2] - gj[2]) * n[2]);
+    const double t = kk * pair_g[e];
     if (mask[i] & groupbit)
       for (int k = 0; k < 3; k++) {
         work_q[3 * i + k] -= t * n[k];
         work_p[3 * i + k] += kk * n[k] * n[k];
       }
-    if ((mask[j] & groupbit) && (newton || j < nlocal))
+    if ((mask[j] & groupbit) && pair_both[e])
       for (int k = 0; k < 3; k++) {
         work_q[3 * j + k] += t * n[k];
         work_p[3 * j + k] += kk * n[k] * n[k];
@@ -419,41 +438,52 @@ void FixNVEImplicitPastex::initial_integrate(int /*vflag*/)
     for (int k = 0; k < 3; k++) {
       const int g = mask[i] & groupbit;
       rhs[3 * i + k] = g ? rhs[3 * i + k] + work_q[3 * i + k] : 0.0;
-      diag[3 * i + k] = g ? rmass[i] + work_p[3 * i + k] : 1.0;
+      diag[3 * i + k] = g ? 1.0 / (rmass[i] + work_p[3 * i + k]) : 0.0;    // 1/D
     }
 
-  // 2b. preconditioned conjugate gradients for the group's velocities, from v
+  // 2b. preconditioned conjugate gradients for the group's velocities, from v;
+  // diag holds 1/D for the group and 0 elsewhere, so that the residual and
+  // the direction of atoms outside the group stay 0 without a test
   double *const vv = v[0];
-  double *const pdir = zvec;    // z and p share storage through the update below
+  double *const dir = zvec;
   apply(vv, res);
-  for (int m = 0; m < 3 * nlocal; m++) res[m] = rhs[m] - res[m];
-  const double bnorm = sqrt(dot(rhs, rhs));
-  double rnorm = sqrt(dot(res, res));
+  double sums[3] = {0.0, 0.0, 0.0};    // b.b, r.r, r.z
+  for (int m = 0; m < 3 * nlocal; m++) {
+    const double r = rhs[m] - res[m];
+    res[m] = r;
+    dir[m] = r * diag[m];
+    sums[0] += rhs[m] * rhs[m];
+    sums[1] += r * r;
+    sums[2] += r * dir[m];
+  }
+  reduce(sums, 3);
+  const double bb = sums[0];
+  double rr = sums[1], rz = sums[2];
+  const double tol2 = tol * tol * bb;
   int it = 0;
-  if (bnorm > 0.0 && rnorm > tol * bnorm) {
-    // p = z = D^-1 r; the direction is kept in diag-scaled form in pdir
-    double *const dir = pdir;
-    for (int m = 0; m < 3 * nlocal; m++) dir[m] = res[m] / diag[m];
-    double rz = dot(res, dir);
+  if (bb > 0.0 && rr > tol2) {
     double *const aq = rhs;    // b is not needed again: A p goes here
     for (it = 1; it <= maxiter; it++) {
       apply(dir, aq);
-      const double pq = dot(dir, aq);
+      double pq = 0.0;
+      for (int m = 0; m < 3 * nlocal; m++) pq += dir[m] * aq[m];
+      reduce(&pq, 1);
       if (!(pq > 0.0)) break;    // A is positive definite: only round-off
       const double alpha = rz / pq;
+      double next[2] = {0.0, 0.0};    // r.r, r.z
       for (int m = 0; m < 3 * nlocal; m++) {
-        if (!(mask[m / 3] & groupbit)) continue;
         vv[m] += alpha * dir[m];
-        res[m] -= alpha * aq[m];
+        const double r = res[m] - alpha * aq[m];
+        res[m] = r;
+        next[0] += r * r;
+        next[1] += r * r * diag[m];
       }
-      rnorm = sqrt(dot(res, res));
-      if (rnorm <= tol * bnorm) break;
-      double rz_new = 0.0, local = 0.0;
-      for (int m = 0; m < 3 * nlocal; m++) local += res[m] * res[m] / diag[m];
-      MPI_Allreduce(&local, &rz_new, 1, MPI_DOUBLE, MPI_SUM, world);
-      const double beta = rz_new / rz;
-      rz = rz_new;
-      for (int m = 0; m < 3 * nlocal; m++) dir[m] = res[m] / diag[m] + beta * dir[m];
+      reduce(next, 2);
+      rr = next[0];
+      if (rr <= tol2) break;
+      const double beta = next[1] / rz;
+      rz = next[1];
+      for (int m = 0; m < 3 * nlocal; m++) dir[m] = res[m] * diag[m] + beta * dir[m];
     }
     if (it > maxiter) {
       it = maxiter;
@@ -461,11 +491,14 @@ void FixNVEImplicitPastex::initial_integrate(int /*vflag*/)
         error->warning(FLERR,
                        "Fix nve/implicit/pastex: the squeeze solve stopped at maxiter = {} "
                        "with relative residual {:.3g} (tol {:.3g}) at step {}",
-                       maxiter, rnorm / bnorm, tol, update->ntimestep);
+                       maxiter, sqrt(rr / bb), tol, update->ntimestep);
     }
   }
+  const double rnorm = sqrt(rr), bnorm = sqrt(bb);
   last_iterations = it;
   last_residual = bnorm > 0.0 ? rnorm / bnorm : 0.0;
+  total_iterations += it;
+  solves++;
 
   // 3. positions with the end-of-step velocities
   for (int i = 0; i < nlocal; i++)
@@ -475,14 +508,16 @@ void FixNVEImplicitPastex::initial_integrate(int /*vflag*/)
 
 /* ----------------------------------------------------------------------
    0: iterations of the last solve, 1: its relative residual, 2: solves
-   that stopped at maxiter so far
+   that stopped at maxiter so far, 3: iterations per solve since the fix
+   was defined
 ------------------------------------------------------------------------- */
 
 double FixNVEImplicitPastex::compute_vector(int n)
 {
   if (n == 0) return last_iterations;
   if (n == 1) return last_residual;
-  return failures;
+  if (n == 2) return failures;
+  return solves > 0 ? static_cast<double>(total_iterations) / solves : 0.0;
 }
 
 double FixNVEImplicitPastex::memory_usage()

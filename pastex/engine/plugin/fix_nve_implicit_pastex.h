@@ -44,7 +44,11 @@ class FixNVEImplicitPastex : public Fix {
   // 6 pi eta A_sq [mass], unit normal from j to i
   int npairs, maxpairs;
   int *pair_i, *pair_j;
+  int *pair_both;      // 1: the pair's force also goes to j here (newton pair, or j owned)
   double *pair_k, *pair_n;
+  double *pair_g;      // (known_i - known_j).n: the known velocities' share [velocity]
+  int serial;          // one processor with an atom map: pairs with periodic images are
+                       // written with the image's owner, and the solve needs no exchange
 
   // per-atom work arrays (owned + ghost), 3 values each
   int nmax;
@@ -58,11 +62,13 @@ class FixNVEImplicitPastex : public Fix {
   int last_iterations;    // of the last solve
   double last_residual;   // relative, of the last solve
   int failures;           // solves that stopped at maxiter
+  bigint total_iterations;    // over all solves
+  bigint solves;              // solves so far
 
   void grow_atoms();
   void build_pairs(double dtk);
   void apply(const double *p, double *q);    // q = A p on owned group atoms
-  double dot(const double *a, const double *b);
+  void reduce(double *values, int n);    // sum over the processors, n <= 3
   void forward(double *array, int offsets);
   void reverse(double *array);
 };
