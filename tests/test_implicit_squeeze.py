@@ -285,3 +285,36 @@ def test_atoms_outside_the_group_keep_the_squeeze_force():
                                atol=1e-12 * np.abs(forces[False]).max())
     mobile = [k for k in range(n) if k not in frozen]
     assert np.abs(forces[True][mobile] - forces[False][mobile]).max() > 1.0
+
+
+def test_a_die_with_the_implicit_squeeze_extrudes_as_the_explicit_one(tmp_path):
+    """The tiny force-driven die at h_min = 0.005 d_ij: the implicit squeeze
+    takes the contact-limited step (3.8x the explicit one here; 19x at 0.001),
+    walls and ram outside its group, and extrudes as the explicit run does:
+    measured 1.7% apart in die velocity and 5% in pressure drop over this
+    short, unsteady window (the two trajectories part like two seeds')."""
+    import json
+
+    import pastex
+    from tests.die_cases import TINY_DIE
+
+    base = (TINY_DIE.format(force=3.0).replace("h_min = 0.02", "h_min = 0.005")
+            + "[run]\nduration = 2.5\nintervals = 8\nfield_frames = 0\n"
+            "compaction_steps = 2000\n")
+    summaries = {}
+    for squeeze in ("explicit", "implicit"):
+        case = tmp_path / f"{squeeze}.toml"
+        case.write_text(base.replace("h_max = 0.1", f'h_max = 0.1\nsqueeze = "{squeeze}"'))
+        advice = pastex.advise(case)
+        pastex.run(case, tmp_path / squeeze, quiet=True)
+        summaries[squeeze] = json.loads((tmp_path / squeeze / "summary.json").read_text())
+        summaries[squeeze]["limited_by"] = advice["time_step_limited_by"]
+    exp, imp = summaries["explicit"], summaries["implicit"]
+    assert exp["limited_by"] == "lubrication" and imp["limited_by"] == "contact"
+    assert imp["time_step"] > 3.5 * exp["time_step"]
+    assert exp["steps"] > 3.5 * imp["steps"]
+    assert imp["lubrication_squeeze"] == "implicit" and exp["squeeze_iterations_per_step"] is None
+    assert 1.0 < imp["squeeze_iterations_per_step"] < 50.0
+    assert imp["squeeze_solves_at_maxiter"] == 0
+    assert imp["die_velocity"] == pytest.approx(exp["die_velocity"], rel=0.05)
+    assert imp["pressure_drop_total"] == pytest.approx(exp["pressure_drop_total"], rel=0.1)
