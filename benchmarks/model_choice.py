@@ -14,6 +14,10 @@ lubrication with h_min = 0.001 d_ij and h_max = 0.05 d_ij, St <= 0.1, depth
 * ``st0.01``: St <= 0.01 (more complete than the reference: how far the
   seed's St is from the limit)
 * ``cheap``: h_min 0.02, depth 3, chapter-2 lubrication together
+* ``implicit``: the reference's model with the squeeze integrated backward
+  in time (``lubrication.squeeze = "implicit"``): the step contact-limited,
+  19x larger at h_min 0.001 on a small die; ``implicit_hmin0.02`` with h_min
+  0.02 too
 
 and, coupled (``[coupling] enabled = true``, implicit scheme), ``coupled``
 at the default permeability and ``coupled_k100`` at 100x (small and large
@@ -85,6 +89,11 @@ VARIANTS = {
     "coupled_k100": ({"coupling": {"enabled": True, "permeability_scale": 100.0}},
                      "reference"),
     "cells1": ({"coupling": {"enabled": True, "cell_size": 1.0}}, "coupled"),
+    # not a simplification of the physics: the same model with the squeeze
+    # integrated backward in time (docs/time-step.md), a contact-limited step
+    "implicit": ({"lubrication": {"squeeze": "implicit"}}, "reference"),
+    "implicit_hmin0.02": ({"lubrication": {"squeeze": "implicit", "h_min": 0.02}},
+                          "reference"),
 }
 METRICS = ("die_velocity", "pressure_drop_total", "extrudate_volume_fraction")
 

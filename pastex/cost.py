@@ -45,6 +45,10 @@ MAX_PROBE_FRACTION = 0.62
 STATIC_PREPARATION_RATIO = 4.0
 #: start-up of a run: imports, LAMMPS, the mesh [s]
 STARTUP_SECONDS = 2.0
+#: cost of a step with the implicit squeeze over an explicit one, for the fixed
+#: speeds (measured at h_min = 0.001: 2.7x on the tiny die, 15.6 iterations a
+#: step; 2.8x on a 300-sphere sheared box, 6.7; benchmarks/implicit_squeeze.py)
+IMPLICIT_STEP_COST = 2.8
 
 
 @dataclass(frozen=True)
@@ -67,9 +71,13 @@ class Speed:
     source: str
 
 
-def _assumed(static: float) -> Speed:
-    """The scene's fixed speed, nothing measured."""
-    return Speed(static, STATIC_PREPARATION_RATIO * static, "static")
+def _assumed(static: float, lubrication=None) -> Speed:
+    """The scene's fixed speed, nothing measured (a step with the implicit
+    squeeze costs :data:`IMPLICIT_STEP_COST` explicit ones)."""
+    production = static
+    if getattr(lubrication, "squeeze", "explicit") == "implicit":
+        production = static / IMPLICIT_STEP_COST
+    return Speed(production, STATIC_PREPARATION_RATIO * static, "static")
 
 
 def estimate(speed: Speed, preparation_steps: float, production_steps: float,
@@ -211,20 +219,20 @@ def measured_speed(contact, lubrication, diameters, number_share, volume_fractio
         Run a probe when nothing is stored (default: unless ``PASTEX_PROBE=0``).
     """
     if getattr(_STATIC, "on", False):
-        return _assumed(static)
+        return _assumed(static, lubrication)
     phi = float(np.clip(volume_fraction, 0.40, MAX_PROBE_FRACTION))
     key = model_key(contact, lubrication, diameters, number_share, phi, dt, rate)
     stored = _read_cache().get(key)
     if stored:
         return Speed(stored["production"], stored["preparation"], "stored")
     if not (probing_enabled() if probe is None else probe):
-        return _assumed(static)
+        return _assumed(static, lubrication)
     try:
         production, preparation = _probe(contact, lubrication, diameters, number_share, phi,
                                          density, dt, rate)
     except RunFailed:
         # (a box that would not pack or run: the estimate is still made, unmeasured)
-        return _assumed(static)
+        return _assumed(static, lubrication)
     _store(key, {"production": production, "preparation": preparation,
                  "measured": time.strftime("%Y-%m-%dT%H:%M:%S")})
     return Speed(production, preparation, "probe")

@@ -320,9 +320,10 @@ def finished_advice(advice: dict, warnings) -> dict:
     cost = out.get("estimated_wall_time_s")
     if cost is not None and cost > COST_WARNING_S:
         cure = ("shorten the run or make the system smaller"
-                + (", or raise lubrication.h_min (the step is lubrication-limited: "
-                   "docs/time-step.md)" if out.get("time_step_limited_by") == "lubrication"
-                   else ""))
+                + (", or set lubrication.squeeze = \"implicit\" (the squeeze then no "
+                   "longer limits the step) or raise lubrication.h_min (the step is "
+                   "lubrication-limited: docs/time-step.md)"
+                   if out.get("time_step_limited_by") == "lubrication" else ""))
         warnings.append(f"the estimated wall time is {cost / 86400.0:.3g} days on one core "
                         f"(more than a day): {cure}")
     return {**out, "warnings": warnings, "null_reasons": reasons}
