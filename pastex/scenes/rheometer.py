@@ -432,8 +432,10 @@ def summarize(case, plan, rows, phi, n_particles, steps) -> dict:
     s = case.shear
     steady_phase = "shear" if s.protocol == "steady" else "forward"
     r = [x for x in rows if x["phase"] == steady_phase]
-    start = case.run.average_from * (r[-1]["phase_strain"] if r else 0.0)
-    r = [x for x in r if x["phase_strain"] > start] or r[-1:]
+    # the window by sample count, as the other scenes take theirs: by strain,
+    # the sample ending at the start strain fell in or out with round-off
+    # (two runs of one case with steps of other sizes counted 10 and 11)
+    r = r[min(int(math.floor(case.run.average_from * len(r) + 1e-9)), len(r) - 1):] if r else r
     col = {k: np.array([x[k] for x in r]) for k in r[0]} if r else {}
     eta = case.lubrication.viscosity
     tau, tau_err = block_mean(col["shear_stress"])
