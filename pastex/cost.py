@@ -118,6 +118,16 @@ _STATIC = threading.local()
 
 
 @contextlib.contextmanager
+def _flag(name: str):
+    """Set a thread-local flag of this module within the block."""
+    before = getattr(_STATIC, name, False)
+    setattr(_STATIC, name, True)
+    try:
+        yield
+    finally:
+        setattr(_STATIC, name, before)
+
+
 def static_speeds():
     """Within: estimates from the scenes' fixed speeds only (no probe, no file).
 
@@ -126,23 +136,12 @@ def static_speeds():
     and on several MPI ranks one rank finding a figure another has just
     stored would take them down different paths.
     """
-    before = getattr(_STATIC, "on", False)
-    _STATIC.on = True
-    try:
-        yield
-    finally:
-        _STATIC.on = before
+    return _flag("on")
 
 
-@contextlib.contextmanager
 def no_probes():
     """Within: stored figures are used, but nothing is probed (``pastex advise --no-probe``)."""
-    before = getattr(_STATIC, "no_probe", False)
-    _STATIC.no_probe = True
-    try:
-        yield
-    finally:
-        _STATIC.no_probe = before
+    return _flag("no_probe")
 
 
 def probing_enabled() -> bool:

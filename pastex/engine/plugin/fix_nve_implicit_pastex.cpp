@@ -44,7 +44,6 @@
 #include "domain.h"
 #include "error.h"
 #include "force.h"
-#include "memory.h"
 #include "neigh_list.h"
 #include "neighbor.h"
 #include "update.h"
@@ -65,11 +64,7 @@ static constexpr double PI = 3.14159265358979323846;
 /* ---------------------------------------------------------------------- */
 
 FixNVEImplicitPastex::FixNVEImplicitPastex(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), list(nullptr), pair(nullptr), npairs(0), maxpairs(0),
-    pair_i(nullptr), pair_j(nullptr), pair_both(nullptr), pair_k(nullptr), pair_n(nullptr),
-    pair_g(nullptr), serial(0), nmax(0),
-    work_p(nullptr), work_q(nullptr), known(nullptr), rhs(nullptr), res(nullptr),
-    zvec(nullptr), diag(nullptr), comm_array(nullptr), comm_offsets(0), last_iterations(0),
+    Fix(lmp, narg, arg), list(nullptr), pair(nullptr), npairs(0), serial(0), comm_array(nullptr), comm_offsets(0), last_iterations(0),
     last_residual(0.0), failures(0), total_iterations(0), solves(0)
 {
   if (!atom->radius_flag || !atom->rmass_flag || !atom->omega_flag || !atom->torque_flag)
@@ -103,22 +98,7 @@ FixNVEImplicitPastex::FixNVEImplicitPastex(LAMMPS *lmp, int narg, char **arg) :
 
 /* ---------------------------------------------------------------------- */
 
-FixNVEImplicitPastex::~FixNVEImplicitPastex()
-{
-  memory->destroy(pair_i);
-  memory->destroy(pair_j);
-  memory->destroy(pair_both);
-  memory->destroy(pair_k);
-  memory->destroy(pair_n);
-  memory->destroy(pair_g);
-  memory->destroy(work_p);
-  memory->destroy(work_q);
-  memory->destroy(known);
-  memory->destroy(rhs);
-  memory->destroy(res);
-  memory->destroy(zvec);
-  memory->destroy(diag);
-}
+FixNVEImplicitPastex::~FixNVEImplicitPastex() = default;
 
 /* ---------------------------------------------------------------------- */
 
@@ -152,22 +132,9 @@ void FixNVEImplicitPastex::init_list(int /*id*/, NeighList *ptr)
 
 void FixNVEImplicitPastex::grow_atoms()
 {
-  if (atom->nmax <= nmax) return;
-  nmax = atom->nmax;
-  memory->destroy(work_p);
-  memory->destroy(work_q);
-  memory->destroy(known);
-  memory->destroy(rhs);
-  memory->destroy(res);
-  memory->destroy(zvec);
-  memory->destroy(diag);
-  memory->create(work_p, 3 * nmax, "nve/implicit/pastex:p");
-  memory->create(work_q, 3 * nmax, "nve/implicit/pastex:q");
-  memory->create(known, 3 * nmax, "nve/implicit/pastex:known");
-  memory->create(rhs, 3 * nmax, "nve/implicit/pastex:rhs");
-  memory->create(res, 3 * nmax, "nve/implicit/pastex:res");
-  memory->create(zvec, 3 * nmax, "nve/implicit/pastex:z");
-  memory->create(diag, 3 * nmax, "nve/implicit/pastex:diag");
+  const size_t n = 3 * static_cast<size_t>(atom->nmax);
+  if (n <= work_p.size()) return;
+  for (auto *a : {&work_p, &work_q, &known, &rhs, &res, &zvec, &diag}) a->resize(n);
 }
 
 /* ----------------------------------------------------------------------
@@ -191,20 +158,13 @@ void FixNVEImplicitPastex::build_pairs(double dtk)
 
   int total = 0;
   for (int ii = 0; ii < inum; ii++) total += numneigh[ilist[ii]];
-  if (total > maxpairs) {
-    maxpairs = total;
-    memory->destroy(pair_i);
-    memory->destroy(pair_j);
-    memory->destroy(pair_both);
-    memory->destroy(pair_k);
-    memory->destroy(pair_n);
-    memory->destroy(pair_g);
-    memory->create(pair_i, maxpairs, "nve/implicit/pastex:i");
-    memory->create(pair_j, maxpairs, "nve/implicit/pastex:j");
-    memory->create(pair_both, maxpairs, "nve/implicit/pastex:both");
-    memory->create(pair_k, maxpairs, "nve/implicit/pastex:k");
-    memory->create(pair_n, 3 * maxpairs, "nve/implicit/pastex:n");
-    memory->create(pair_g, maxpairs, "nve/implicit/pastex:g");
+  if (static_cast<size_t>(total) > pair_k.size()) {
+    pair_i.resize(total);
+    pair_j.resize(total);
+    pair_both.resize(total);
+    pair_k.resize(total);
+    pair_g.resize(total);
+    pair_n.resize(3 * static_cast<size_t>(total));
   }
 
   npairs = 0;
@@ -224,8 +184,8 @@ void FixNVEImplicitPastex::build_pairs(double dtk)
       if (c <= 0.0) continue;
       const double rinv = 1.0 / sqrt(rsq);
       const double nx = delx * rinv, ny = dely * rinv, nz = delz * rinv;
-      const double *const gi = known + 3 * i;
-      const double *const gj = known + 3 * j;
+      const double *const gi = known.data() + 3 * i;
+      const double *const gj = known.data() + 3 * j;
       int jj_owner = j;
       if (serial && j >= nlocal) {
         // a periodic image: its owner is here (the map points to owned atoms)
@@ -333,7 +293,7 @@ void FixNVEImplicitPastex::apply(const double *p, double *q)
     const int g = mask[i] & groupbit;
     for (int k = 0; k < 3; k++) work_p[3 * i + k] = g ? p[3 * i + k] : 0.0;
   }
-  forward(work_p, 0);
+  forward(work_p.data(), 0);
   const int nused = serial ? nlocal : nall;
   for (int m = 0; m < 3 * nused; m++) work_q[m] = 0.0;
   for (int i = 0; i < nlocal; i++)
@@ -341,9 +301,9 @@ void FixNVEImplicitPastex::apply(const double *p, double *q)
       for (int k = 0; k < 3; k++) work_q[3 * i + k] = rmass[i] * work_p[3 * i + k];
   for (int e = 0; e < npairs; e++) {
     const int i = pair_i[e], j = pair_j[e];
-    const double *const n = pair_n + 3 * e;
-    const double *const pi = work_p + 3 * i;
-    const double *const pj = work_p + 3 * j;
+    const double *const n = pair_n.data() + 3 * e;
+    const double *const pi = work_p.data() + 3 * i;
+    const double *const pj = work_p.data() + 3 * j;
     const double t = pair_k[e] * ((pi[0] - pj[0]) * n[0] + (pi[1] - pj[1]) * n[1] +
                                   (pi[2] - pj[2]) * n[2]);
     if (mask[i] & groupbit) {
@@ -357,7 +317,7 @@ void FixNVEImplicitPastex::apply(const double *p, double *q)
       work_q[3 * j + 2] -= t * n[2];
     }
   }
-  reverse(work_q);
+  reverse(work_q.data());
   for (int i = 0; i < nlocal; i++) {
     const int g = mask[i] & groupbit;
     for (int k = 0; k < 3; k++) q[3 * i + k] = g ? work_q[3 * i + k] : 0.0;
@@ -410,7 +370,7 @@ void FixNVEImplicitPastex::initial_integrate(int /*vflag*/)
   // end of the last step) has moved the owners since the last force compute
   if (domain->deform_flag) comm->forward_comm();
   serial = (comm->nprocs == 1 && atom->map_style != 0) ? 1 : 0;
-  forward(known, 1);    // ghosts: the owner's known part, plus a sheared image's offset
+  forward(known.data(), 1);    // ghosts: the owner's known part, plus a sheared image's offset
   build_pairs(dtf * 6.0 * PI * pair->viscosity());
 
   // 2a. the known velocities' share of each pair moves to b; the diagonal of A
@@ -418,7 +378,7 @@ void FixNVEImplicitPastex::initial_integrate(int /*vflag*/)
   for (int m = 0; m < 3 * nall; m++) work_p[m] = 0.0;
   for (int e = 0; e < npairs; e++) {
     const int i = pair_i[e], j = pair_j[e];
-    const double *const n = pair_n + 3 * e;
+    const double *const n = pair_n.data() + 3 * e;
     const double kk = pair_k[e];
     const double t = kk * pair_g[e];
     if (mask[i] & groupbit)
@@ -432,8 +392,8 @@ void FixNVEImplicitPastex::initial_integrate(int /*vflag*/)
         work_p[3 * j + k] += kk * n[k] * n[k];
       }
   }
-  reverse(work_q);
-  reverse(work_p);
+  reverse(work_q.data());
+  reverse(work_p.data());
   for (int i = 0; i < nlocal; i++)
     for (int k = 0; k < 3; k++) {
       const int g = mask[i] & groupbit;
@@ -445,8 +405,8 @@ void FixNVEImplicitPastex::initial_integrate(int /*vflag*/)
   // diag holds 1/D for the group and 0 elsewhere, so that the residual and
   // the direction of atoms outside the group stay 0 without a test
   double *const vv = v[0];
-  double *const dir = zvec;
-  apply(vv, res);
+  double *const dir = zvec.data();
+  apply(vv, res.data());
   double sums[3] = {0.0, 0.0, 0.0};    // b.b, r.r, r.z
   for (int m = 0; m < 3 * nlocal; m++) {
     const double r = rhs[m] - res[m];
@@ -462,7 +422,7 @@ void FixNVEImplicitPastex::initial_integrate(int /*vflag*/)
   const double tol2 = tol * tol * bb;
   int it = 0;
   if (bb > 0.0 && rr > tol2) {
-    double *const aq = rhs;    // b is not needed again: A p goes here
+    double *const aq = rhs.data();    // b is not needed again: A p goes here
     for (it = 1; it <= maxiter; it++) {
       apply(dir, aq);
       double pq = 0.0;
@@ -522,6 +482,6 @@ double FixNVEImplicitPastex::compute_vector(int n)
 
 double FixNVEImplicitPastex::memory_usage()
 {
-  return 7.0 * 3 * nmax * sizeof(double) +
-      maxpairs * (2.0 * sizeof(int) + 4.0 * sizeof(double));
+  return 7.0 * work_p.size() * sizeof(double) +
+      pair_k.size() * (3.0 * sizeof(int) + 5.0 * sizeof(double));
 }

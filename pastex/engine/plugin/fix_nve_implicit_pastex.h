@@ -13,6 +13,8 @@
 
 #include "fix.h"
 
+#include <vector>
+
 namespace LAMMPS_NS {
 
 class FixNVEImplicitPastex : public Fix {
@@ -42,19 +44,18 @@ class FixNVEImplicitPastex : public Fix {
 
   // the lubricated pairs of this step: atoms (local or ghost), dt ftm2v
   // 6 pi eta A_sq [mass], unit normal from j to i
-  int npairs, maxpairs;
-  int *pair_i, *pair_j;
-  int *pair_both;      // 1: the pair's force also goes to j here (newton pair, or j owned)
-  double *pair_k, *pair_n;
-  double *pair_g;      // (known_i - known_j).n: the known velocities' share [velocity]
+  int npairs;
+  std::vector<int> pair_i, pair_j;
+  std::vector<int> pair_both;    // 1: the pair's force also goes to j here (newton pair, or j owned)
+  std::vector<double> pair_k, pair_n;
+  std::vector<double> pair_g;    // (known_i - known_j).n: the known velocities' share [velocity]
   int serial;          // one processor with an atom map: pairs with periodic images are
                        // written with the image's owner, and the solve needs no exchange
 
   // per-atom work arrays (owned + ghost), 3 values each
-  int nmax;
-  double *work_p, *work_q, *known;
-  // owned atoms only, 3 values each
-  double *rhs, *res, *zvec, *diag;
+  std::vector<double> work_p, work_q, known;
+  // owned atoms only (sized as the others), 3 values each
+  std::vector<double> rhs, res, zvec, diag;
 
   double *comm_array;    // the array forward_comm/reverse_comm work on
   int comm_offsets;      // forward: write the sheared images' velocity offsets
