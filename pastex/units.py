@@ -473,6 +473,7 @@ SUMMARY_KINDS = {
     "migration_length": "length",
     # pastex advise
     "dt_contact": "time", "dt_lubrication": "time", "characteristic_rate": "rate",
+    "time_step_with_implicit_squeeze": "time",
     "lubrication_viscosity": "viscosity", "crossing_time": "time",
     "pressure_cell_size": "length",
     # column

@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pastex.engine.forcefield import ContactModel, LubricationModel, reduced_diameter
+from pastex.engine.forcefield import (PLUGIN_KINDS, ContactModel, LubricationModel,
+                                      reduced_diameter)
 from pastex.errors import InputError
 
 #: fraction of the solid angle that touching spheres can cover (12 equal
@@ -82,6 +83,10 @@ class TimeStepPlan:
         ``1 / (|gdot| dt)`` [-].
     warnings : tuple of str
         Regime warnings (inertial, soft particles).
+    dt_implicit : float
+        The limit with the squeeze implicit (``lubrication.squeeze =
+        "implicit"``): the step such a run takes [time]; ``dt_limit`` when
+        the squeeze already is implicit or there is no pastex lubrication.
     """
 
     density: float
@@ -96,6 +101,7 @@ class TimeStepPlan:
     steps_per_strain: float
     limited_by: str
     warnings: tuple = field(default=())
+    dt_implicit: float = math.inf
 
     def describe(self) -> str:
         """Human-readable summary, printed at the start of a run."""
@@ -273,6 +279,10 @@ def plan_time_step(diameters, contact: ContactModel, lubrication: LubricationMod
         if not dt_l > 0.0:
             _require_finite("the lubrication time step", dt_l, inputs)
         limit = min(dt_c, dt_l)
+        dt_i = limit
+        if lubrication.kind in PLUGIN_KINDS and lubrication.squeeze == "explicit":
+            dt_i = min(dt_c, _tangential_time_step(diameters, density, lubrication,
+                                                   lubrication_safety, frozen_diameters))
         if dt is None:
             dt = limit
         elif dt > limit * (1 + 1e-12):
@@ -297,7 +307,8 @@ def plan_time_step(diameters, contact: ContactModel, lubrication: LubricationMod
         density=density, dt=dt, dt_contact=dt_c, dt_lubrication=dt_l, dt_limit=limit,
         rate=rate, stokes_number=st, reduced_shear_rate=gdot_hat, eta_hat=eta_hat,
         steps_per_strain=steps_per_strain,
-        limited_by="lubrication" if dt_l < dt_c else "contact", warnings=tuple(warns))
+        limited_by="lubrication" if dt_l < dt_c else "contact", warnings=tuple(warns),
+        dt_implicit=dt_i)
 
 
 def _require_finite(what: str, value: float, inputs: dict) -> None:

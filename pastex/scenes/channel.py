@@ -316,6 +316,7 @@ def advise(case: ChannelCase) -> dict:
     return finished_advice({
         "scene": "channel", "time_step": plan.dt, "time_step_limited_by": plan.limited_by,
         "dt_contact": plan.dt_contact, "dt_lubrication": plan.dt_lubrication,
+        "time_step_with_implicit_squeeze": plan.dt_implicit,
         "density": plan.density, "stokes_number": plan.stokes_number,
         "reduced_shear_rate": plan.reduced_shear_rate,
         "characteristic_rate": characteristic_rate(case),

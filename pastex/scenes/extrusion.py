@@ -413,6 +413,7 @@ def advise(case: ExtrusionCase) -> dict:
         "stokes_number": plan.stokes_number, "reduced_shear_rate": plan.reduced_shear_rate,
         "density": plan.density, "time_step": plan.dt, "time_step_limited_by": plan.limited_by,
         "dt_contact": plan.dt_contact, "dt_lubrication": plan.dt_lubrication,
+        "time_step_with_implicit_squeeze": plan.dt_implicit,
         "duration": run_duration(case), "steps": steps, "particles_estimate": n,
         "particle_steps": steps * n, **wall_time_estimate(case, plan),
         "regime": regime,

@@ -625,6 +625,7 @@ def advise(case: RheometerCase) -> dict:
         "time_step_limited_by": plan.limited_by,
         "dt_contact": plan.dt_contact,
         "dt_lubrication": plan.dt_lubrication,
+        "time_step_with_implicit_squeeze": plan.dt_implicit,
         "steps_per_strain": plan.steps_per_strain,
         "steps": steps,
         "particle_steps": steps * case.particles.count,
