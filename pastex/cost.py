@@ -71,11 +71,11 @@ class Speed:
     source: str
 
 
-def _assumed(static: float, lubrication=None) -> Speed:
+def _assumed(static: float, lubrication) -> Speed:
     """The scene's fixed speed, nothing measured (a step with the implicit
     squeeze costs :data:`IMPLICIT_STEP_COST` explicit ones)."""
     production = static
-    if getattr(lubrication, "squeeze", "explicit") == "implicit":
+    if lubrication.squeeze == "implicit":
         production = static / IMPLICIT_STEP_COST
     return Speed(production, STATIC_PREPARATION_RATIO * static, "static")
 

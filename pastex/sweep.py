@@ -402,7 +402,7 @@ def sweep_advice(sweep: Sweep) -> dict:
     import heapq
 
     from pastex.scenes import load_case
-    from pastex.scenes.common import COST_WARNING_S
+    from pastex.scenes.common import COST_WARNING_MARK, COST_WARNING_S
     from pastex.scenes.limits import preflight
 
     estimates, by_warning = [], {}
@@ -412,7 +412,7 @@ def sweep_advice(sweep: Sweep) -> dict:
         estimates.append({"name": point.name, "steps": advice["steps"],
                           "estimated_wall_time_s": advice["estimated_wall_time_s"]})
         for w in advice.get("warnings", []):
-            if "more than a day" not in w:      # the sweep's own day warning below
+            if COST_WARNING_MARK not in w:      # the sweep's own day warning below
                 by_warning.setdefault(w, []).append(point.name)
     parallel = sweep.workers
     if sweep.executor == "local":
@@ -425,7 +425,7 @@ def sweep_advice(sweep: Sweep) -> dict:
     warnings = list(sweep.warnings)
     if wall > COST_WARNING_S:
         warnings.append(f"the estimated wall time is {wall / 86400.0:.3g} days on {parallel} "
-                        f"worker(s) (more than a day): fewer points or replicates, more "
+                        f"worker(s) {COST_WARNING_MARK}: fewer points or replicates, more "
                         f"workers (sweep.executor = \"dask\" on a cluster), or a cheaper "
                         f"model (pastex advise on the case)")
     for w, names in by_warning.items():

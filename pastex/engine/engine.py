@@ -243,7 +243,7 @@ class ParticleEngine:
             ``squeeze_solves_at_maxiter`` (solves that stopped at the
             iteration limit [-], None when explicit).
         """
-        kind = getattr(lubrication, "squeeze", "explicit")
+        kind = lubrication.squeeze
         out = {"lubrication_squeeze": kind, "squeeze_iterations_per_step": None,
                "squeeze_solves_at_maxiter": None}
         if kind == "implicit":

@@ -132,7 +132,7 @@ def lubrication_time_step(diameters, density: float, lubrication: LubricationMod
     """
     if lubrication.kind == "none":
         return math.inf
-    if getattr(lubrication, "squeeze", "explicit") == "implicit":
+    if lubrication.squeeze == "implicit":
         return _tangential_time_step(diameters, density, lubrication, safety, frozen_diameters)
     from pastex.engine.lubrication import squeeze_resistance
 

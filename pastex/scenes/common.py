@@ -285,6 +285,8 @@ def drift_against_noise(x, tolerance: float = 0.10, blocks: int = 8):
 
 #: a cost estimate above this is warned about [s]
 COST_WARNING_S = 86400.0
+#: the words that mark the warning of an estimate above COST_WARNING_S
+COST_WARNING_MARK = "(more than a day)"
 
 #: why an advice figure can be infinite, by key
 _UNBOUNDED = {"dt_lubrication": "lubrication.model = 'none': no lubrication limit on the "
@@ -325,5 +327,5 @@ def finished_advice(advice: dict, warnings) -> dict:
                    "lubrication-limited: docs/time-step.md)"
                    if out.get("time_step_limited_by") == "lubrication" else ""))
         warnings.append(f"the estimated wall time is {cost / 86400.0:.3g} days on one core "
-                        f"(more than a day): {cure}")
+                        f"{COST_WARNING_MARK}: {cure}")
     return {**out, "warnings": warnings, "null_reasons": reasons}

@@ -64,8 +64,9 @@ static constexpr double PI = 3.14159265358979323846;
 /* ---------------------------------------------------------------------- */
 
 FixNVEImplicitPastex::FixNVEImplicitPastex(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), list(nullptr), pair(nullptr), npairs(0), serial(0), comm_array(nullptr), comm_offsets(0), last_iterations(0),
-    last_residual(0.0), failures(0), total_iterations(0), solves(0)
+    Fix(lmp, narg, arg), list(nullptr), pair(nullptr), npairs(0), serial(0),
+    comm_array(nullptr), comm_offsets(0), last_iterations(0), last_residual(0.0), failures(0),
+    total_iterations(0), solves(0)
 {
   if (!atom->radius_flag || !atom->rmass_flag || !atom->omega_flag || !atom->torque_flag)
     error->all(FLERR, "Fix nve/implicit/pastex requires atom style sphere");
