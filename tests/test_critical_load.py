@@ -23,6 +23,7 @@ dumped. Checked:
 
 from __future__ import annotations
 
+import os
 import textwrap
 from pathlib import Path
 
@@ -343,11 +344,12 @@ def test_newton_third_law_and_torque_balance(dumps, variant, critical_load):
 
 # ------------------------------------------------- many particles, sheared
 
-def _sheared_box(contact, steps, seed=11):
+def _sheared_box(contact, steps, seed=11, rate=0.5):
     """A lubricated, sheared periodic box of 64 bidisperse spheres at phi 0.55.
 
     Returns positions, velocities and spins at ``steps[k]`` (sorted by atom
-    ID), and the stress parts at the end.
+    ID), each with ``rank``, the MPI rank that owns each atom then, and the
+    stress parts at the end.
     """
     from pastex.engine.engine import ParticleEngine
     from pastex.engine.packing import build_packing
@@ -359,7 +361,7 @@ def _sheared_box(contact, steps, seed=11):
         eng.set_force_field(contact, LubricationModel(0.1, h_min=0.01, kind="full"),
                             {1: diameters[0], 2: diameters[1]})
         eng.commands(["timestep 2e-4", "velocity all create 1.0 5 loop geom",
-                      "fix nve all nve/sphere", "fix shear all deform 1 xy erate 0.5 remap v"])
+                      "fix nve all nve/sphere", f"fix shear all deform 1 xy erate {rate} remap v"])
         frames = []
         done = 0
         for target in steps:
@@ -368,8 +370,19 @@ def _sheared_box(contact, steps, seed=11):
             a = eng.atoms("id", "x", "v", "omega")
             order = np.argsort(a["id"])
             frames.append({k: a[k][order] for k in ("x", "v", "omega")})
+            frames[-1]["rank"] = _owners(eng)[order]
         stress = eng.stress()
     return frames, stress
+
+
+def _owners(eng):
+    """The rank owning each atom, in ID order."""
+    n = eng.lmp.extract_setting("nlocal")
+    ids = np.array(eng.lmp.numpy.extract_atom("id")[:n])
+    mine = np.column_stack([ids, np.full(n, 0 if eng.comm is None else eng.comm.Get_rank())])
+    if eng.nprocs > 1:
+        mine = np.concatenate(eng.comm.allgather(mine))
+    return mine[np.argsort(mine[:, 0]), 1]
 
 
 @pytest.mark.parametrize("style", ["gran/hooke/history", "granular"])
@@ -404,41 +417,62 @@ def test_many_particles_follow_the_lammps_trajectory(style):
     assert np.max(np.abs(s_ours["contact"])) > 0.0
 
 
-# -------------------------------------------------------- what is refused
+# ------------------------------------------------------------- two ranks
 
 TWO_RANKS = textwrap.dedent('''
     import sys
     sys.path.insert(0, sys.argv[2])    # the pastex under test, not an installed one
-    from pastex.engine.lmp import load_mpi, new_lammps
-    load_mpi()
-    from mpi4py import MPI  # noqa: E402
-    from pastex.engine.plugin import load_commands  # noqa: E402
+    import numpy as np
+    from pastex import parallel
+    from pastex.engine.forcefield import ContactModel
+    from tests.test_critical_load import RATE_TWO_RANKS, STEPS_TWO_RANKS, _sheared_box
 
-    comm = MPI.COMM_WORLD
-    lmp = new_lammps(comm=comm)
-    message = "no error"
-    try:
-        for c in ["units lj", "atom_style sphere", "comm_modify vel yes",
-                  "region box block -3 3 -3 3 -3 3", "create_box 1 box",
-                  "create_atoms 1 single -1.5 0 0", "create_atoms 1 single 1.5 0 0",
-                  "set type 1 diameter 1.0 density 1.0", *load_commands(),
-                  "pair_style contact/clm/pastex 1e4 2e3 0.5 1.0", "pair_coeff * *",
-                  "run 0"]:
-            lmp.command(c)
-    except Exception as exc:
-        message = str(exc)
-    if comm.rank == 0:
-        open(sys.argv[1], "w").write(message)
+    frames = {}
+    for name, contact in [
+            ("theirs", ContactModel(1.0e4, 0.5, style="granular")),
+            ("ours", ContactModel(1.0e4, 0.5, style="granular", critical_load=1e-300)),
+            ("smooth", ContactModel(1.0e4, 0.0, style="granular"))]:
+        frames[name], _ = _sheared_box(contact, STEPS_TWO_RANKS, rate=RATE_TWO_RANKS)
+    if parallel.rank() == 0:
+        np.savez(sys.argv[1], **{f"{name}_{k}_{key}": frame[key]
+                                 for name, fr in frames.items()
+                                 for k, frame in enumerate(fr) for key in frame})
 ''')
 
+#: steps and shear rate of the two-rank comparison: atoms change rank
+STEPS_TWO_RANKS = (50, 500, 3000)
+RATE_TWO_RANKS = 5.0
 
-def test_two_ranks_are_refused(run_python, tmp_path):
+
+def test_two_ranks_share_the_history_and_follow_the_lammps_style(run_python, tmp_path):
+    """On two ranks the history moves with the contact: where the lists are
+    rebuilt every rank's map is gathered on every rank, and the sweep keeps
+    what each computes. With F_CL below every contact force the run is
+    LAMMPS's own ``granular`` style (whose history fix migrates with the
+    atoms) on the same two ranks."""
     script = tmp_path / "two_ranks.py"
     script.write_text(TWO_RANKS)
-    out = tmp_path / "message.txt"
-    run_python([script, out, Path(pastex.__file__).resolve().parents[1]], 2)
-    message = out.read_text()
-    assert "contact/clm/pastex runs on one MPI rank only (this run has 2)" in message
+    out = tmp_path / "frames.npz"
+    root = Path(pastex.__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    run_python([script, out, root], 2, timeout=600, env=env)
+    two = np.load(out)
+    for k, n_steps in enumerate(STEPS_TWO_RANKS):
+        theirs = {key: two[f"theirs_{k}_{key}"] for key in ("x", "v", "omega")}
+        ours = {key: two[f"ours_{k}_{key}"] for key in ("x", "v", "omega")}
+        smooth = two[f"smooth_{k}_omega"]
+        dw = np.max(np.abs(ours["omega"] - theirs["omega"]))
+        dx = np.max(np.abs(ours["x"] - theirs["x"]))
+        # friction matters: dropping the history of one contact would show
+        friction_effect = np.max(np.abs(smooth - theirs["omega"]))
+        assert dw < 1e-6 * friction_effect, (n_steps, dw, friction_effect)
+        assert dx < 1e-8, (n_steps, dx)
+    # atoms changed rank on the way (pairs change rank also without that:
+    # without the gathering the spins are 1.1 off after 50 steps)
+    assert np.count_nonzero(two["ours_2_rank"] != two["ours_0_rank"]) > 0
+
+
+# -------------------------------------------------------- what is refused
 
 
 @pytest.mark.parametrize("setting,message", [

@@ -79,16 +79,25 @@ def _relative(a, b):
     return abs(a - b) / max(abs(a), abs(b))
 
 
-@pytest.mark.parametrize("squeeze", ["explicit", "implicit"])
-def test_shear_flow_on_two_ranks_follows_the_one_rank_run(run_python, tmp_path, squeeze):
+@pytest.mark.parametrize("squeeze, critical_load", [("explicit", 0.0), ("implicit", 0.0),
+                                                    ("explicit", 0.5)])
+def test_shear_flow_on_two_ranks_follows_the_one_rank_run(run_python, tmp_path, squeeze,
+                                                          critical_load):
     """Also with the squeeze implicit: its solve's pairs across the ranks'
-    boundary, and its dot products, are exchanged (fix nve/implicit/pastex)."""
+    boundary, and its dot products, are exchanged (fix nve/implicit/pastex);
+    and with critical-load friction, whose contact history is gathered where
+    the lists are rebuilt (pair contact/clm/pastex)."""
     case = tmp_path / "shear.toml"
-    case.write_text(RHEOMETER.replace('model = "full"', f'model = "full"\nsqueeze = "{squeeze}"'))
+    case.write_text(RHEOMETER.replace('model = "full"', f'model = "full"\nsqueeze = "{squeeze}"')
+                    .replace("friction = 1.0", f"friction = 1.0\ncritical_load = {critical_load}"))
     one = _pastex_run(run_python, tmp_path, case, "one", 1)
     two = _pastex_run(run_python, tmp_path, case, "two", 2)
     assert two["steps"] == one["steps"] > 10000
-    for key in ("relative_viscosity", "particle_pressure", "contact_shear_stress"):
+    keys = ["relative_viscosity", "particle_pressure", "contact_shear_stress"]
+    if critical_load:
+        keys.append("frictional_contact_share")
+        assert 0.1 < one["frictional_contact_share"] < 0.99
+    for key in keys:
         assert _relative(two[key], one[key]) < 1e-4, (key, one[key], two[key])
     # rank 0 wrote the same files; rank 1 wrote nothing there and left no scratch
     assert _files(tmp_path / "two") == _files(tmp_path / "one")

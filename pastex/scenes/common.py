@@ -28,7 +28,7 @@ class ContactSection:
     critical_load: float = param(0.0, "force", "critical load F_CL of the friction (seed eq. "
                                  "3.12): contacts whose normal force kn delta is at or below "
                                  "it are frictionless (0: friction on every contact). Walls "
-                                 "too; one MPI rank only (docs/critical-load.md)", lo=0)
+                                 "too (docs/critical-load.md)", lo=0)
 
     def model(self, wall_friction: float | None = None) -> ContactModel:
         return ContactModel(stiffness=self.stiffness, friction=self.friction,

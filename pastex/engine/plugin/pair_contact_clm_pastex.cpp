@@ -41,9 +41,14 @@
    atom tags (LAMMPS's own history machinery, fix neigh/history, is not in
    the headers a plugin can use); it holds the displacement of the atom of
    the lower tag. A contact that separates, leaves the neighbour list or is
-   frictionless is dropped. This is valid for one MPI rank with newton pair
-   on, where every pair is seen once per evaluation: other settings are
-   refused. The map is not written to restart files.
+   frictionless is dropped. With newton pair on (required) every pair is
+   seen once per evaluation, on one rank. On several ranks the rank that
+   computes a pair can change only where the neighbour lists are rebuilt
+   (atoms migrate, the half list's owner of a pair across a boundary is
+   chosen anew): there, before the forces, every rank's map is gathered on
+   every rank (MPI_Allgatherv of tag pairs and displacements) and the
+   evaluation's sweep then keeps on each rank the contacts it computes. The
+   map is not written to restart files.
 ------------------------------------------------------------------------- */
 
 #include "pair_contact_clm_pastex.h"
@@ -62,6 +67,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <vector>
 #include <mpi.h>
 
 using namespace LAMMPS_NS;
@@ -205,16 +211,11 @@ void PairContactClmPastex::coeff(int narg, char **arg)
 }
 
 /* ----------------------------------------------------------------------
-   the history is kept per pair of tags on one rank, each pair seen once
+   the history is kept per pair of tags, each pair seen once, on one rank
 ------------------------------------------------------------------------- */
 
 void PairContactClmPastex::init_style()
 {
-  if (comm->nprocs > 1)
-    error->all(FLERR, "Pair contact/clm/pastex runs on one MPI rank only (this run has {}): "
-                      "it keeps the tangential contact history itself, per pair of atom tags, "
-                      "and does not migrate it between ranks; run it serially",
-               comm->nprocs);
   if (!force->newton_pair)
     error->all(FLERR, "Pair contact/clm/pastex requires newton pair on (each contact must be "
                       "seen once per step for its history)");
@@ -263,10 +264,48 @@ void *PairContactClmPastex::extract(const char *str, int &dim)
 
 /* ---------------------------------------------------------------------- */
 
+void PairContactClmPastex::share_history()
+{
+  // each entry as 5 doubles: the two tags (exact in a double below 2^53) and u
+  constexpr int WIDTH = 5;
+  const int nprocs = comm->nprocs;
+  std::vector<double> mine;
+  mine.reserve(WIDTH * history.size());
+  for (const auto &entry : history) {
+    mine.push_back((double) entry.first.lo);
+    mine.push_back((double) entry.first.hi);
+    mine.insert(mine.end(), entry.second.u, entry.second.u + 3);
+  }
+  const int nmine = (int) mine.size();
+  std::vector<int> counts(nprocs), offsets(nprocs, 0);
+  MPI_Allgather(&nmine, 1, MPI_INT, counts.data(), 1, MPI_INT, world);
+  bigint total = 0;
+  for (int p = 0; p < nprocs; p++) {
+    offsets[p] = (int) total;
+    total += counts[p];
+  }
+  if (total > MAXSMALLINT)
+    error->all(FLERR, "Pair contact/clm/pastex: {} contact histories are too many to share "
+                      "between ranks", total / WIDTH);
+  std::vector<double> all(total);
+  MPI_Allgatherv(mine.data(), nmine, MPI_DOUBLE, all.data(), counts.data(), offsets.data(),
+                 MPI_DOUBLE, world);
+  history.clear();
+  history.reserve(total / WIDTH);
+  for (bigint k = 0; k < total; k += WIDTH) {
+    const PairKey key{(tagint) all[k], (tagint) all[k + 1]};
+    history[key] = Slip{{all[k + 2], all[k + 3], all[k + 4]}, 0};
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
 void PairContactClmPastex::compute(int eflag, int vflag)
 {
   ev_init(eflag, vflag);
   ncall++;
+  // the lists were rebuilt: a pair's contact may now be another rank's
+  if (comm->nprocs > 1 && neighbor->ago == 0) share_history();
 
   double **x = atom->x;
   double **v = atom->v;

@@ -61,6 +61,7 @@ class PairContactClmPastex : public Pair {
   std::unordered_map<PairKey, Slip, PairKeyHash> history;
 
   void allocate();
+  void share_history();
 };
 
 }    // namespace LAMMPS_NS
