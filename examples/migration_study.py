@@ -18,7 +18,8 @@ cohesive
     squeezes its liquid out (the soil-mechanics picture of a "normally
     consolidated" paste, where the dense frictional one is "over-consolidated").
 
-Each paste runs at ram velocities spanning 30x, coupled and uncoupled (the
+Each paste runs at ram velocities spanning 30x (the cohesive paste also at
+100x below the fastest, part "slowest"), coupled and uncoupled (the
 uncoupled baseline with its fluid tracked, ``coupling.track_fluid``), and
 coupled at three permeability scales (100x) at the fastest ram, over seeds
 1-3. Every run directory is kept and reused: an interrupted study resumes
@@ -39,7 +40,7 @@ where it stopped (``--out`` again). Outputs in ``--out``:
 Usage::
 
     python examples/migration_study.py [--out runs/migration_study] [--workers 2]
-        [--seeds 1 2 3] [--pastes yield viscous] [--only extremes k_scan middle]
+        [--seeds 1 2 3] [--pastes yield viscous] [--only extremes k_scan middle slowest]
         [--plot-only] [--table]
 
 The full study is about two hours on two cores (the slowest ram dominates);
@@ -75,7 +76,9 @@ PASTES = {
                  "paste": {"fill_fraction": 0.55},
                  "coupling": {"cavitation_pressure": -1.0, "permeability_scale": 0.1},
                  "k_scan": (0.01, 0.1, 1.0),
-                 "phi_scan": (0.52, 0.55, 0.58)},
+                 "phi_scan": (0.52, 0.55, 0.58),
+                 # 100x below the fastest ram: Pi ~ 0.3-0.5 where 1/60 gives 0.07
+                 "slowest": 0.005},
 }
 #: ram velocities [d/time], 30x
 VELOCITIES = (0.5, 0.1, 0.5 / 30.0)
@@ -83,6 +86,13 @@ MODELS = ("coupled", "uncoupled")
 #: ram velocities of the solids-content scan (coupled): the two either side
 #: of the cohesive paste's threshold at phi_0 = 0.55
 PHI_SCAN_VELOCITIES = VELOCITIES[:2]
+
+
+def velocities(paste: str) -> tuple[float, ...]:
+    """The ram velocities of ``paste``, fastest first: :data:`VELOCITIES` and
+    the paste's ``slowest`` if it has one (part "slowest" of the study)."""
+    extra = PASTES[paste].get("slowest")
+    return VELOCITIES if extra is None else (*VELOCITIES, float(extra))
 
 
 def case_data(paste: str, velocity: float, model: str, seed: int,
@@ -111,7 +121,7 @@ def run_name(paste, velocity, model, seed, k_scale=None, phi_0=None) -> str:
 
 
 #: parts of the study (``--only``)
-PARTS = ("extremes", "k_scan", "middle", "phi_scan")
+PARTS = ("extremes", "k_scan", "middle", "phi_scan", "slowest")
 
 
 def part_of(run: dict) -> str:
@@ -120,6 +130,8 @@ def part_of(run: dict) -> str:
         return "k_scan"
     if run.get("phi_0") is not None:
         return "phi_scan"
+    if run["velocity"] not in VELOCITIES:
+        return "slowest"
     return "extremes" if run["velocity"] in (VELOCITIES[0], VELOCITIES[-1]) else "middle"
 
 
@@ -128,7 +140,7 @@ def plan(pastes, seeds, parts=PARTS) -> list[dict]:
     runs = []
     for paste in pastes:
         for seed in seeds:
-            for v in VELOCITIES:
+            for v in velocities(paste):
                 for model in MODELS:
                     runs.append(dict(paste=paste, velocity=v, model=model, seed=seed))
             for k in PASTES[paste]["k_scan"]:
@@ -140,8 +152,9 @@ def plan(pastes, seeds, parts=PARTS) -> list[dict]:
                     runs += [dict(paste=paste, velocity=v, model="coupled", seed=seed,
                                   phi_0=phi) for v in PHI_SCAN_VELOCITIES]
     # the extreme velocities first (slowest first: they dominate the wall
-    # time), then the permeability scan, the middle velocity, the solids scan
-    runs.sort(key=lambda r: (PARTS.index(part_of(r)), r["velocity"]))
+    # time; coupled before uncoupled), then the permeability scan, the middle
+    # velocity, the solids scan, the paste's slowest ram
+    runs.sort(key=lambda r: (PARTS.index(part_of(r)), r["velocity"], r["model"] != "coupled"))
     return [r for r in runs if part_of(r) in parts]
 
 
@@ -180,9 +193,10 @@ def aggregate(out: Path, pastes, seeds) -> dict:
                  "cohesion": spec["contact"].get("cohesion", 0.0),
                  "cavitation_pressure": spec["coupling"]["cavitation_pressure"],
                  "permeability_scale": spec["coupling"]["permeability_scale"],
+                 "velocities": list(velocities(paste)),
                  "series": {}, "k_scan": {}, "phi_scan": {}}
         for model in MODELS:
-            for v in VELOCITIES:
+            for v in velocities(paste):
                 entry["series"][f"{model}_v{v:.4g}"] = _group(
                     out, [dict(paste=paste, velocity=v, model=model, seed=s) for s in seeds])
         for k in spec["k_scan"]:
@@ -229,7 +243,7 @@ def _runs_of(out, paste, v, model, seeds):
 
 def _series(out, paste, seeds):
     """(colour, velocity, model, line style, runs) of each curve with runs."""
-    for color, v in zip(_colors(len(VELOCITIES)), VELOCITIES):
+    for color, v in zip(_colors(len(velocities(paste))), velocities(paste)):
         for model, style in zip(MODELS, ("-", "--")):
             runs = _runs_of(out, paste, v, model, seeds)
             if runs:
@@ -309,7 +323,8 @@ def plot_maps(out: Path, pastes, seed) -> Path:
 
     from pastex.plots import read_cell_fields
 
-    cases = [(p, v, m) for p in pastes for v in (VELOCITIES[0], VELOCITIES[-1]) for m in MODELS]
+    cases = [(p, v, m) for p in pastes for v in (VELOCITIES[0], velocities(p)[-1])
+             for m in MODELS]
     fig, axes = plt.subplots(len(cases) // 2, 2, figsize=(11, 2.2 * len(cases) // 2 + 0.6),
                              squeeze=False)
     mappable = None
@@ -352,7 +367,7 @@ def plot_trends(out: Path, result: dict) -> Path:
     for paste, entry in result["pastes"].items():
         for model, fill in zip(MODELS, ("full", "none")):
             vs, ys, es, pis = [], [], [], []
-            for v in VELOCITIES:
+            for v in velocities(paste):
                 g = entry["series"].get(f"{model}_v{v:.4g}", {})
                 if not g.get("runs"):
                     continue
@@ -383,7 +398,8 @@ def plot_trends(out: Path, result: dict) -> Path:
         ax.set_ylabel("first third of extrudate: phi_out - phi_billet")
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
-    a1.set_xticks(VELOCITIES, [f"{v:.3g}" for v in VELOCITIES])
+    ticks = sorted({v for paste in result["pastes"] for v in velocities(paste)})
+    a1.set_xticks(ticks, [f"{v:.3g}" for v in ticks])
     a1.set_xlabel("ram velocity V [d/time]")
     a1.set_title("composition against ram speed (3-SE bars; grey: within 0.01)")
     a2.set_xlabel("migration number Pi = k P / (mu V L)")
@@ -444,7 +460,7 @@ def markdown_tables(result: dict) -> str:
                   f"cavitation pressure {entry['cavitation_pressure']}, permeability scale "
                   f"{entry['permeability_scale']} (mapped billet phi "
                   f"{_first(entry, 'billet'):.4f})", "", head, "|" + "---|" * 11]
-        rows = [(v, m, entry["series"].get(f"{m}_v{v:.4g}", {})) for v in VELOCITIES
+        rows = [(v, m, entry["series"].get(f"{m}_v{v:.4g}", {})) for v in velocities(paste)
                 for m in MODELS]
         rows += [(VELOCITIES[0], f"coupled, k x {k[1:]}", g) for k, g in entry["k_scan"].items()
                  if float(k[1:]) != entry["permeability_scale"]]
@@ -489,7 +505,10 @@ def headline(result: dict) -> dict:
     line = {}
     for paste, entry in result["pastes"].items():
         for model in MODELS:
-            for tag, v in (("fast", VELOCITIES[0]), ("slow", VELOCITIES[-1])):
+            tags = [("fast", VELOCITIES[0]), ("slow", VELOCITIES[-1])]
+            if velocities(paste)[-1] not in VELOCITIES:
+                tags.append(("slowest", velocities(paste)[-1]))
+            for tag, v in tags:
                 g = entry["series"].get(f"{model}_v{v:.4g}", {})
                 if g.get("runs"):
                     line[f"{paste}_{model}_{tag}_first_minus_billet"] = g["first_minus_billet"]

@@ -2,7 +2,7 @@
 
 ``PASTEX_VALIDATION_OUT=runs python -m pytest -m validation
 tests/validation/test_migration_study.py`` runs (or reuses, in
-runs/migration_study) its 72 runs, about 2.5 hours on two cores; the
+runs/migration_study) its 90 runs, about 3.5 hours on two cores; the
 numbers are in docs/phase-migration.md.
 Each check is one statement of issue 11's "What it must show". The
 yield-stress statements are checked on both yield-stress billets: the dense
@@ -61,7 +61,7 @@ def test_yield_stress_billet_keeps_its_composition_at_the_fastest_ram(study, pas
 @pytest.mark.parametrize("paste", YIELD_PASTES)
 def test_yield_stress_billet_first_extrudate_is_wetter_at_the_slowest_ram(study, paste):
     mod, result, out = study
-    slow = _g(result, paste, "coupled", mod.VELOCITIES[-1])
+    slow = _g(result, paste, "coupled", mod.velocities(paste)[-1])
     mean, band = slow["first_minus_billet"]
     assert mean + band < -0.02, slow["first_minus_billet"]
 
@@ -70,7 +70,7 @@ def test_yield_stress_billet_first_extrudate_is_wetter_at_the_slowest_ram(study,
 def test_yield_stress_billet_force_rises_more_at_the_slowest_ram(study, paste):
     mod, result, out = study
     fast = _g(result, paste, "coupled", mod.VELOCITIES[0])
-    slow = _g(result, paste, "coupled", mod.VELOCITIES[-1])
+    slow = _g(result, paste, "coupled", mod.velocities(paste)[-1])
     # the ram force rises more with displacement than at the fastest ram
     assert slow["force_rise"][0] - slow["force_rise"][1] > fast["force_rise"][0] + \
         fast["force_rise"][1], (slow["force_rise"], fast["force_rise"])
@@ -80,7 +80,7 @@ def test_viscous_billet_depends_on_permeability_more_than_on_velocity(study):
     mod, result, out = study
     entry = result["pastes"]["viscous"]
     by_v = [_g(result, "viscous", "coupled", v)["first_minus_billet"][0]
-            for v in mod.VELOCITIES]
+            for v in mod.velocities("viscous")]
     ks = sorted(entry["k_scan"].items(), key=lambda kv: float(kv[0][1:]))
     by_k = [g["first_minus_billet"] for _, g in ks]
     spread_v = max(by_v) - min(by_v)
@@ -100,7 +100,7 @@ def test_uncoupled_baseline_has_no_drainage(study):
 
     mod, result, out = study
     for paste in result["pastes"]:
-        for v in mod.VELOCITIES:
+        for v in mod.velocities(paste):
             for seed in (1, 2, 3):
                 d = out / mod.run_name(paste, v, "uncoupled", seed)
                 rows = list(csv.DictReader(open(d / "coupling.csv")))
