@@ -244,7 +244,7 @@ double PairLubricatePastex::squeeze_coeff(double rsq, double radi, double radj, 
   const double hfloor = hmin * c->dij;
   if (h < hfloor) h = hfloor;
   const double xi = h * c->inv_radsum2;
-  return c->sq0 / h + (c->sq1 + c->sq2 * xi) * (-log(xi));
+  return c->squeeze(h, xi, -log(xi));
 }
 
 /* ----------------------------------------------------------------------
@@ -466,8 +466,8 @@ void PairLubricatePastex::compute(int eflag, int vflag)
       const double xi = h * c->inv_radsum2;
       const double lnxi = -log(xi);    // ln(1/xi) > 0 since xi < h_max < 1
 
-      const double asq = c->sq0 / h + (c->sq1 + c->sq2 * xi) * lnxi;
-      const double ash = (c->sh1 + c->sh2 * xi) * lnxi;
+      const double asq = c->squeeze(h, xi, lnxi);
+      const double ash = c->shear(xi, lnxi);
 
       // surface velocity difference at the point of closest approach:
       // v_i + w_i x (-a_i n) - v_j - w_j x (a_j n) = v_i - v_j - (a_i w_i + a_j w_j) x n

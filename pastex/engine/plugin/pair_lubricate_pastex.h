@@ -49,6 +49,15 @@ class PairLubricatePastex : public Pair {
     double rout2;   // (a_i + a_j + h_max d_ij)^2, outer cutoff squared [length^2]
     double lev_i;   // lever arm of the tangential force from i's centre [length]
     double lev_j;   // lever arm from j's centre [length]
+
+    // A_sq and A_sh [length] at the gap h [length] (floored), xi = h
+    // inv_radsum2 and lnxi = ln(1/xi): the one expression of the forces and of
+    // the squeeze resistance fix nve/implicit/pastex integrates
+    double squeeze(double h, double xi, double lnxi) const
+    {
+      return sq0 / h + (sq1 + sq2 * xi) * lnxi;
+    }
+    double shear(double xi, double lnxi) const { return (sh1 + sh2 * xi) * lnxi; }
   };
   static void pair_coeffs(double radi, double radj, int model, double hmax, Coeffs &c);
 
