@@ -4,29 +4,38 @@ The reference is a small die at the seed's Case A settings (``examples/
 seed_die.toml``'s physics: mu_p = 1, mu_w = 0, eta_f = 0.05, kn = 1e4, full
 lubrication with h_min = 0.001 d_ij and h_max = 0.05 d_ij, St <= 0.1, depth
 5 d, billet phi_0 = 0.5, force drive F = 1) on the small die's outline (W0
-24 d, barrel 36 d, W 8 d, die land 8 d). Each variant changes one thing:
+24 d, barrel 36 d, W 8 d, die land 8 d), with the squeeze integrated
+backward in time (``lubrication.squeeze = "implicit"``, docs/time-step.md:
+the same forces, a contact-limited step 19x the explicit one at h_min 0.001
+on a die; 0.02% in eta_r in steady shear, 1.5% in die velocity on the tiny
+die). Every variant keeps that integrator, so each measures its physics
+alone, and one, ``explicit``, measures the integrator. Each variant changes
+one thing:
 
 * ``chapter2``: the seed's chapter-2 lubrication (``model = "simple"``)
 * ``depth3``: depth 3 d
-* ``hmin0.005``, ``hmin0.02``: h_min 0.005 and 0.02 d_ij (the time step is
-  lubrication-limited, so these are the big savings)
+* ``hmin0.005``, ``hmin0.02``: h_min 0.005 and 0.02 d_ij (with the squeeze
+  explicit the step is lubrication-limited and these were the big savings;
+  implicit, the step is the contact's and they save little)
 * ``kn/4``: kn = 2.5e3
 * ``st0.01``: St <= 0.01 (more complete than the reference: how far the
   seed's St is from the limit)
 * ``cheap``: h_min 0.02, depth 3, chapter-2 lubrication together
-* ``implicit``: the reference's model with the squeeze integrated backward
-  in time (``lubrication.squeeze = "implicit"``): the step contact-limited,
-  19x larger at h_min 0.001 on a small die; ``implicit_hmin0.02`` with h_min
-  0.02 too
+* ``explicit``: the squeeze integrated with the other forces (the seed's
+  integrator): the step lubrication-limited, ~5x the reference's cost
 
 and, coupled (``[coupling] enabled = true``, implicit scheme), ``coupled``
 at the default permeability and ``coupled_k100`` at 100x (small and large
 migration number) against the uncoupled reference, ``cells1`` with 1 d
 pressure cells against ``coupled``'s 2 d.
 
-Each run is a ``pastex run`` child, kept in ``--out`` (a finished run's
-``summary.json`` is read instead of rerun, and a killed run continues from
-its latest checkpoint: the study resumes, and can be split over sessions).
+Each run is a ``pastex run`` child, kept in ``--out`` (a killed run
+continues from its latest checkpoint). A finished run's case and summary go
+to ``benchmarks/model_choice_runs/NAME.json`` (``--store``), which is kept
+with the code: a run whose case is stored is read, not rerun, so the study
+can be split over machines and sessions that do not share ``--out``, a few
+runs at a time (``--only``, ``--seeds``; ``--missing`` lists what is left
+with ``pastex advise``'s estimate of each).
 Error of a variant = (mean over seeds - reference mean) / reference mean of
 the die velocity, the total pressure drop and the extrudate volume fraction,
 with its 3-standard-error band (the two means' standard errors combined);
@@ -38,12 +47,13 @@ reference's paste had barely reached the die exit (0 and 4.4 d^3 extruded of
 the 9.2 d^3 the averages need; die velocity 0.08 and 0.14 over seeds 1 and
 2, not steady; 14 min a run with the other core busy): the averages must
 span a die transit, L / V_die ~ 80 time units here, so the default is 160,
-about 4.5 h a reference run on this machine. Not run in full yet.
+about 4.5 h a reference run on this machine with the squeeze explicit. Not
+run in full yet.
 
 Usage::
 
     python benchmarks/model_choice.py --out runs/model_choice [--seeds 1 2 3]
-        [--workers 2] [--only hmin0.02 cheap ...] [--duration 160]
+        [--workers 2] [--only hmin0.02 cheap ...] [--duration 160] [--missing]
 """
 
 from __future__ import annotations
@@ -51,6 +61,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shutil
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -68,7 +79,8 @@ REFERENCE = {
     "die": {"preset": "small", "depth": 5.0, "wall_friction": 0.0},
     "paste": {"fill_fraction": 0.5},
     "contact": {"stiffness": 1.0e4, "friction": 1.0},
-    "lubrication": {"viscosity": 0.05, "model": "full", "h_min": 0.001, "h_max": 0.05},
+    "lubrication": {"viscosity": 0.05, "model": "full", "h_min": 0.001, "h_max": 0.05,
+                    "squeeze": "implicit"},
     "drive": {"kind": "force", "force": 1.0},
     "time": {"stokes_max": 0.1},
     "coupling": {"enabled": False},
@@ -89,12 +101,12 @@ VARIANTS = {
     "coupled_k100": ({"coupling": {"enabled": True, "permeability_scale": 100.0}},
                      "reference"),
     "cells1": ({"coupling": {"enabled": True, "cell_size": 1.0}}, "coupled"),
-    # not a simplification of the physics: the same model with the squeeze
-    # integrated backward in time (docs/time-step.md), a contact-limited step
-    "implicit": ({"lubrication": {"squeeze": "implicit"}}, "reference"),
-    "implicit_hmin0.02": ({"lubrication": {"squeeze": "implicit", "h_min": 0.02}},
-                          "reference"),
+    # not a simplification of the physics: the reference's model with the
+    # squeeze integrated with the other forces (lubrication-limited step)
+    "explicit": ({"lubrication": {"squeeze": "explicit"}}, "reference"),
 }
+#: where finished runs are kept with the code (case text and summary)
+STORE = ROOT / "benchmarks" / "model_choice_runs"
 METRICS = ("die_velocity", "pressure_drop_total", "extrudate_volume_fraction")
 
 
@@ -114,23 +126,66 @@ def case_text(variant: str, seed: int, duration: float) -> str:
     return f"seed = {seed}\n" + "\n".join(lines) + "\n"
 
 
-def run_one(out: Path, variant: str, seed: int, duration: float) -> dict:
+def run_name(variant: str, seed: int) -> str:
+    return f"{variant.replace('/', '_')}_s{seed}"
+
+
+def stored(store: Path, variant: str, seed: int, duration: float) -> dict | None:
+    """The stored summary of this run, if its stored case is this case."""
+    path = store / f"{run_name(variant, seed)}.json"
+    if not path.is_file():
+        return None
+    record = json.loads(path.read_text())
+    return record["summary"] if record["case"] == case_text(variant, seed, duration) else None
+
+
+def run_one(out: Path, store: Path, variant: str, seed: int, duration: float) -> dict:
     """One run (or its stored result)."""
-    name = f"{variant.replace('/', '_')}_s{seed}"
+    name = run_name(variant, seed)
+    text = case_text(variant, seed, duration)
+    known = stored(store, variant, seed, duration)
+    if known is not None:
+        return known
     target = out / name
-    if (target / "summary.json").exists():
-        return json.loads((target / "summary.json").read_text())
-    case = out / f"{name}.toml"
-    case.write_text(case_text(variant, seed, duration))
-    part = out / f"{name}.part"
-    if not (part / "summary.json").exists():
-        # --resume: a run killed (end of a session, a time limit) continues from
-        # its latest checkpoint (every 10 min, docs/checkpoint.md), not from zero
-        subprocess.run([sys.executable, "-m", "pastex", "run", str(case), "--out", str(part),
-                        "--quiet", "--resume"], check=True)
-    part.rename(target)
-    print(f"{name}: done", file=sys.stderr, flush=True)
-    return json.loads((target / "summary.json").read_text())
+    marker = target / "case.toml.in"    # the case the finished run ran
+    if not ((target / "summary.json").is_file() and marker.is_file()
+            and marker.read_text() == text):
+        case = out / f"{name}.toml"
+        part = out / f"{name}.part"
+        if case.is_file() and case.read_text() != text and part.exists():
+            shutil.rmtree(part)     # a killed run of another case: not resumed
+        case.write_text(text)
+        if not (part / "summary.json").exists():
+            # --resume: a run killed (end of a session, a time limit) continues from
+            # its latest checkpoint (every 10 min, docs/checkpoint.md), not from zero
+            subprocess.run([sys.executable, "-m", "pastex", "run", str(case), "--out",
+                            str(part), "--quiet", "--resume"], check=True)
+        (part / "case.toml.in").write_text(text)
+        if target.exists():
+            shutil.rmtree(target)
+        part.rename(target)
+        print(f"{name}: done", file=sys.stderr, flush=True)
+    summary = json.loads((target / "summary.json").read_text())
+    store.mkdir(parents=True, exist_ok=True)
+    tmp = store / f".{name}.json.tmp"
+    tmp.write_text(json.dumps({"case": text, "summary": summary}, indent=1) + "\n")
+    tmp.replace(store / f"{name}.json")
+    return summary
+
+
+def missing(store: Path, jobs, duration: float) -> list[dict]:
+    """The runs not in the store, each with ``pastex advise``'s estimate [s]."""
+    import pastex
+
+    rows = []
+    for variant, seed in jobs:
+        if stored(store, variant, seed, duration) is None:
+            import tomllib
+
+            advice = pastex.advise(tomllib.loads(case_text(variant, seed, duration)))
+            rows.append({"run": run_name(variant, seed),
+                         "estimated_wall_time_s": advice.get("estimated_wall_time_s")})
+    return rows
 
 
 def mean_se(values) -> tuple[float, float]:
@@ -190,16 +245,28 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=160.0, help="run.duration [time]")
     ap.add_argument("--only", nargs="+", choices=list(VARIANTS), default=list(VARIANTS),
                     help="variants to run (with what they are compared against)")
+    ap.add_argument("--store", type=Path, default=STORE,
+                    help="where finished runs are kept (case and summary, one JSON each)")
+    ap.add_argument("--missing", action="store_true",
+                    help="list the runs not in the store with their estimates, run nothing")
     args = ap.parse_args(argv)
     wanted = set(args.only)
     for v in list(wanted):
         while VARIANTS[v][1] is not None:
             v = VARIANTS[v][1]
             wanted.add(v)
-    args.out.mkdir(parents=True, exist_ok=True)
     jobs = [(v, s) for v in VARIANTS if v in wanted for s in args.seeds]
+    if args.missing:
+        rows = missing(args.store, jobs, args.duration)
+        for r in rows:
+            print(f"{r['run']}: {r['estimated_wall_time_s'] / 60:.0f} min estimated")
+        print(json.dumps({"missing": rows, "estimated_cpu_time_s": sum(
+            r["estimated_wall_time_s"] for r in rows)}))
+        return
+    args.out.mkdir(parents=True, exist_ok=True)
     with ThreadPoolExecutor(args.workers) as pool:
-        done = list(pool.map(lambda j: run_one(args.out, j[0], j[1], args.duration), jobs))
+        done = list(pool.map(lambda j: run_one(args.out, args.store, j[0], j[1], args.duration),
+                             jobs))
     results: dict[str, list] = {}
     for (v, _), s in zip(jobs, done):
         results.setdefault(v, []).append(s)
