@@ -1,0 +1,77 @@
+"""benchmarks/model_choice.py keeps finished runs with the code: a stored run
+of the same case is read, not rerun; a changed case runs again; a killed run
+of another case is not resumed. ``pastex run`` is replaced by a stand-in that
+writes a summary and counts its calls (the runs themselves take hours)."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def study(monkeypatch):
+    spec = importlib.util.spec_from_file_location("model_choice",
+                                                  ROOT / "benchmarks" / "model_choice.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    calls = []
+
+    def fake_run(cmd, check):
+        case, out = Path(cmd[cmd.index("run") + 1]), Path(cmd[cmd.index("--out") + 1])
+        calls.append((case.name, case.read_text()))
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.json").write_text(json.dumps({"die_velocity": 0.1 * len(calls)}))
+
+    monkeypatch.setattr(mod.subprocess, "run", fake_run)
+    return mod, calls
+
+
+def test_a_stored_run_is_read_and_a_changed_case_runs_again(study, tmp_path):
+    mod, calls = study
+    out, store = tmp_path / "runs", tmp_path / "store"
+    out.mkdir()
+    first = mod.run_one(out, store, "depth3", 1, 160.0)
+    assert len(calls) == 1 and first == {"die_velocity": 0.1}
+    record = json.loads((store / "depth3_s1.json").read_text())
+    assert record["case"] == mod.case_text("depth3", 1, 160.0) == calls[0][1]
+    assert 'depth = 3.0' in record["case"] and 'squeeze = "implicit"' in record["case"]
+    # another session: no runs/ directory, the store alone
+    again = mod.run_one(tmp_path / "elsewhere", store, "depth3", 1, 160.0)
+    assert again == first and len(calls) == 1
+    # the same variant run longer is another case: it runs, and replaces the record
+    longer = mod.run_one(out, store, "depth3", 1, 200.0)
+    assert len(calls) == 2 and longer == {"die_velocity": 0.2}
+    assert json.loads((store / "depth3_s1.json").read_text())["case"] == \
+        mod.case_text("depth3", 1, 200.0)
+    assert mod.stored(store, "depth3", 1, 160.0) is None
+    assert [r["run"] for r in mod.missing(store, [("depth3", 1)], 200.0)] == []
+
+
+def test_a_killed_run_of_another_case_is_not_resumed(study, tmp_path):
+    mod, calls = study
+    out, store = tmp_path / "runs", tmp_path / "store"
+    out.mkdir()
+    # a run killed with an older case: its case file and a part directory
+    (out / "reference_s2.toml").write_text("seed = 2\n# an older case\n")
+    (out / "reference_s2.part").mkdir()
+    (out / "reference_s2.part" / "checkpoint").write_text("old")
+    mod.run_one(out, store, "reference", 2, 160.0)
+    assert len(calls) == 1
+    assert not (out / "reference_s2.part").exists()
+    assert not (out / "reference_s2" / "checkpoint").exists()
+    assert (out / "reference_s2" / "case.toml.in").read_text() == mod.case_text(
+        "reference", 2, 160.0)
+
+
+def test_the_reference_integrates_the_squeeze_implicitly_and_explicit_is_its_variant(study):
+    mod, _ = study
+    assert 'squeeze = "implicit"' in mod.case_text("reference", 1, 160.0)
+    assert 'squeeze = "explicit"' in mod.case_text("explicit", 1, 160.0)
+    assert mod.VARIANTS["explicit"][1] == "reference"
+    for variant, (change, against) in mod.VARIANTS.items():
+        if variant != "explicit":
+            assert 'squeeze = "implicit"' in mod.case_text(variant, 1, 160.0), variant
