@@ -21,6 +21,8 @@ one thing:
 * ``st0.01``: St <= 0.01 (more complete than the reference: how far the
   seed's St is from the limit)
 * ``cheap``: h_min 0.02, depth 3, chapter-2 lubrication together
+* ``affordable``: depth 3, kn/4 and h_min 0.02 together, the settings that
+  bring the seed-size die's estimate 18.7x below its explicit-squeeze one
 * ``explicit``: the squeeze integrated with the other forces (the seed's
   integrator): the step lubrication-limited, ~5x the reference's cost
 
@@ -97,6 +99,10 @@ VARIANTS = {
     "st0.01": ({"time": {"stokes_max": 0.01}}, "reference"),
     "cheap": ({"lubrication": {"h_min": 0.02, "model": "simple"}, "die": {"depth": 3.0}},
               "reference"),
+    # the candidate for the seed-size die (pastex advise on examples/seed_die.toml
+    # with these: 6.9e5 s, 18.7x below the 1.3e7 s of the explicit squeeze)
+    "affordable": ({"die": {"depth": 3.0}, "contact": {"stiffness": 2.5e3},
+                    "lubrication": {"h_min": 0.02}}, "reference"),
     "coupled": ({"coupling": {"enabled": True}}, "reference"),
     "coupled_k100": ({"coupling": {"enabled": True, "permeability_scale": 100.0}},
                      "reference"),
