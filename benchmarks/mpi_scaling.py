@@ -32,6 +32,11 @@ Usage::
 
     python benchmarks/mpi_scaling.py [--repeats 2] [--barrel-width 80]
                                      [--barrel-length 150] [--duration 0.4]
+                                     [--squeeze implicit]
+
+With ``--squeeze implicit`` the die integrates the squeeze backward in time
+(``fix nve/implicit/pastex``, whose solve exchanges its vectors across the
+ranks every iteration) and the box runs the same fix.
 
 The machine has two cores: nothing else should run meanwhile. Progress goes
 to stderr; the last stdout line is one JSON object.
@@ -88,7 +93,8 @@ def die_case(work: Path, args) -> Path:
              "barrel_length": args.barrel_length, "die_width": args.barrel_width / 3.0,
              "die_length": 24.0, "depth": 3.0},
         run={"duration": args.duration, "intervals": 4, "field_frames": 1,
-             "compaction_steps": args.compaction_steps}))
+             "compaction_steps": args.compaction_steps},
+        lubrication={"squeeze": args.squeeze}))
     return case
 
 
@@ -109,7 +115,7 @@ def box_input(case_path: Path, n: int, dt: float, steps: int, work: Path) -> Pat
     import numpy as np
 
     from pastex.engine.engine import ParticleEngine
-    from pastex.engine.forcefield import pair_commands
+    from pastex.engine.forcefield import integrator_command, pair_commands
     from pastex.engine.packing import build_packing
     from pastex.engine import plugin
     from pastex.scenes import load_case
@@ -133,7 +139,8 @@ def box_input(case_path: Path, n: int, dt: float, steps: int, work: Path) -> Pat
              *plugin.load_commands(),
              *pair_commands(case.contact.model(0.0), case.lubrication.as_model(),
                             {1: d[0], 2: d[1]}),
-             f"timestep {dt:.17g}", "fix pastex_nve all nve/sphere",
+             f"timestep {dt:.17g}",
+             integrator_command("pastex_nve", "all", case.lubrication.as_model()),
              f"velocity all create {m * v * v:.17g} 4928 dist gaussian",
              "thermo_style custom step", "thermo 0", f"run {steps}"]
     path = work / "in.box"
@@ -167,6 +174,8 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=0.4,
                     help="production time of the die [time]")
     ap.add_argument("--compaction-steps", type=int, default=2000)
+    ap.add_argument("--squeeze", choices=("explicit", "implicit"), default="explicit",
+                    help="lubrication.squeeze of the die, and the box's integrator with it")
     args = ap.parse_args(argv)
     runs = {"die_1": [], "die_2": [], "box_1": [], "box_2": []}
     t0 = time.perf_counter()
@@ -195,7 +204,7 @@ def main(argv=None) -> int:
     n_paste = runs["die_1"][0]["paste_particle_steps"] / runs["die_1"][0]["steps"]
     # the first run's peak is its own (ru_maxrss is the largest of any child so far)
     mem1 = runs["die_1"][0]["peak_rss_MiB"]
-    out = {"benchmark": "mpi_scaling", "repeats": args.repeats,
+    out = {"benchmark": "mpi_scaling", "repeats": args.repeats, "squeeze": args.squeeze,
            "paste_particles": round(n_paste), "n_particles": runs["die_1"][0]["n_particles"],
            "steps": runs["die_1"][0]["steps"],
            "speedup_2_vs_1": die_speedup, "lammps_box_speedup_2_vs_1": box_speedup,
