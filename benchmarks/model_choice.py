@@ -198,7 +198,8 @@ def mean_se(values) -> tuple[float, float]:
     x = np.array([v for v in values if v is not None and math.isfinite(v)], float)
     if x.size == 0:
         return math.nan, math.nan
-    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(x.size)) if x.size > 1 else 0.0
+    # one seed has no standard error: nan, so that no band is claimed
+    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(x.size)) if x.size > 1 else math.nan
 
 
 def compare(results: dict, variant: str, against: str) -> dict:
@@ -212,8 +213,11 @@ def compare(results: dict, variant: str, against: str) -> dict:
     t_ref = np.mean([s["production_wall_time_s"] for s in results["reference"]])
     row["wall_time_s"] = float(t)
     row["cost_vs_reference"] = float(t / t_ref)
-    row["within_5_percent"] = bool(all(abs(row[f"{m}_error"]) + row[f"{m}_band"] <= 0.05
-                                       for m in METRICS[:2]))
+    row["seeds"] = min(len(results[variant]), len(results[against]))
+    # judged only with a band (two seeds or more on both sides)
+    row["within_5_percent"] = (bool(all(abs(row[f"{m}_error"]) + row[f"{m}_band"] <= 0.05
+                                        for m in METRICS[:2]))
+                               if row["seeds"] > 1 else None)
     return row
 
 

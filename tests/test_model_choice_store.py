@@ -75,3 +75,23 @@ def test_the_reference_integrates_the_squeeze_implicitly_and_explicit_is_its_var
     for variant, (change, against) in mod.VARIANTS.items():
         if variant != "explicit":
             assert 'squeeze = "implicit"' in mod.case_text(variant, 1, 160.0), variant
+
+
+def test_one_seed_claims_no_band_and_no_verdict(study):
+    mod, _ = study
+
+    def runs(*velocities, t=100.0):
+        return [{"die_velocity": v, "pressure_drop_total": 2.0, "extrudate_volume_fraction": 0.6,
+                 "production_wall_time_s": t} for v in velocities]
+
+    one = mod.compare({"reference": runs(0.1), "hmin0.02": runs(0.101, t=50.0)},
+                      "hmin0.02", "reference")
+    assert one["die_velocity_error"] == pytest.approx(0.01)
+    assert one["seeds"] == 1 and one["within_5_percent"] is None
+    assert one["cost_vs_reference"] == pytest.approx(0.5)
+    two = mod.compare({"reference": runs(0.1, 0.102), "hmin0.02": runs(0.101, 0.103)},
+                      "hmin0.02", "reference")
+    assert two["seeds"] == 2 and two["within_5_percent"] is True
+    far = mod.compare({"reference": runs(0.1, 0.102), "hmin0.02": runs(0.11, 0.112)},
+                      "hmin0.02", "reference")
+    assert far["within_5_percent"] is False
