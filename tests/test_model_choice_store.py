@@ -89,7 +89,7 @@ def test_one_seed_claims_no_band_and_no_verdict(study):
     assert one["die_velocity_error"] == pytest.approx(0.01)
     assert one["seeds"] == 1 and one["within_5_percent"] is None
     assert one["cost_vs_reference"] == pytest.approx(0.5)
-    two = mod.compare({"reference": runs(0.1, 0.102), "hmin0.02": runs(0.101, 0.103)},
+    two = mod.compare({"reference": runs(0.1, 0.1005), "hmin0.02": runs(0.101, 0.1015)},
                       "hmin0.02", "reference")
     assert two["seeds"] == 2 and two["within_5_percent"] is True
     far = mod.compare({"reference": runs(0.1, 0.102), "hmin0.02": runs(0.11, 0.112)},
