@@ -364,8 +364,10 @@ def plot_trends(out: Path, result: dict) -> Path:
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
     markers = {"yield": "o", "viscous": "s", "cohesive": "^"}
+    # one colour per paste; coupled solid and filled, uncoupled dashed and hollow
+    colours = {"yield": "tab:blue", "viscous": "tab:orange", "cohesive": "tab:green"}
     for paste, entry in result["pastes"].items():
-        for model, fill in zip(MODELS, ("full", "none")):
+        for model, fill, line in zip(MODELS, ("full", "none"), ("-", "--")):
             vs, ys, es, pis = [], [], [], []
             for v in velocities(paste):
                 g = entry["series"].get(f"{model}_v{v:.4g}", {})
@@ -377,8 +379,8 @@ def plot_trends(out: Path, result: dict) -> Path:
                 pis.append(g["migration_number"][0])
             if not vs:
                 continue
-            kw = dict(marker=markers[paste], fillstyle=fill, capsize=3,
-                      label=f"{paste}, {model}")
+            kw = dict(marker=markers[paste], fillstyle=fill, capsize=3, ls=line,
+                      color=colours[paste], label=f"{paste}, {model}")
             a1.errorbar(vs, ys, yerr=es, **kw)
             if model == "coupled":
                 a2.errorbar(pis, ys, yerr=es, **kw)
@@ -387,6 +389,7 @@ def plot_trends(out: Path, result: dict) -> Path:
         if ks:
             a2.errorbar([k[0] for k in ks], [k[1][0] for k in ks], yerr=[k[1][1] for k in ks],
                         marker=markers[paste], ls=":", fillstyle="left", capsize=3,
+                        color=colours[paste], alpha=0.7,
                         label=f"{paste}, coupled, k scan at V = {VELOCITIES[0]:g}")
     from matplotlib.ticker import NullFormatter
 
