@@ -76,7 +76,14 @@ STUDY = [("yield", 0.5, 16.34, 0.0303),
          pytest.param("yield", 0.5 / 30.0, 5.17, 0.2878, marks=pytest.mark.xfail(
              strict=True, reason="estimated 9.46 against 5.17 measured (1.83x), Pi 1.71x, "
              "on the billet grown in place (1.56x on the plate-compacted billet)")),
-         ("viscous", 0.5, 0.54, 0.0191), ("viscous", 0.5 / 30.0, 0.0179, 0.0188)]
+         ("viscous", 0.5, 0.54, 0.0191), ("viscous", 0.5 / 30.0, 0.0179, 0.0188),
+         # the cohesive paste on the corrected billet ("On the corrected billet"), its
+         # rate-free part calibrated on the two slow rams (COHESIVE_PRESSURE_FACTOR)
+         pytest.param("cohesive", 0.5, 16.47, 0.0058, marks=pytest.mark.xfail(
+             strict=True, reason="estimated 10.4 against 16.5 measured (0.63x), Pi 0.59x: "
+             "the fast coupled ram's pore-liquid resistance (16.5 against 9.8 uncoupled) is "
+             "not in the estimate")),
+         ("cohesive", 0.5 / 30.0, 6.12, 0.0640), ("cohesive", 0.005, 7.26, 0.2546)]
 
 
 @pytest.mark.parametrize("paste, velocity, pressure, pi", STUDY)
@@ -89,6 +96,10 @@ def test_migration_estimate_against_the_migration_study(paste, velocity, pressur
     r = a["regime"]
     assert r["regime"] == ("quasistatic" if paste == "yield" else "viscous")
     assert a["migration_pressure_estimate"] == r["pressure_estimate"]
+    if paste == "cohesive":     # the rate-free part is in the pressure and says so
+        assert any("rate-free part" in n for n in r["notes"])
+        if velocity < 0.1:      # at the slow rams it is nearly all of it
+            assert r["cohesive_pressure_estimate"] > 0.9 * r["pressure_estimate"]
     assert 1 / 1.6 < r["pressure_estimate"] / pressure < 1.6
     assert 1 / 1.6 < a["migration_number_estimate"] / pi < 1.6
     if paste == "yield":        # phi_0 0.61 above phi_J 0.585: flows at phi_J after dilating
@@ -121,3 +132,19 @@ def test_cli_shows_the_regime(capsys):
                                                   rel=1e-3)
     assert any(x.startswith("regime.notes") and "must dilate" in x for x in lines)
     assert not any(x.startswith("regime.null_reasons") for x in lines)
+
+
+def test_the_cohesive_billet_at_the_slowest_ram_is_advised_to_couple():
+    """Without its rate-free strength the estimate put Pi at 0.0014 for a run
+    that measured 0.25 (180x low), and advised 'either'."""
+    slow = pastex.advise(_study().case_data("cohesive", 0.005, "uncoupled", 1))
+    assert slow["migration_number_estimate"] > 0.1
+    assert slow["model_advice"]["recommended"] == "coupled"
+    fast = pastex.advise(_study().case_data("cohesive", 0.5, "uncoupled", 1))
+    assert fast["migration_number_estimate"] < 0.1 * slow["migration_number_estimate"]
+    # without cohesion the same billet has no such part
+    plain = _study().case_data("cohesive", 0.005, "uncoupled", 1)
+    plain["contact"]["cohesion"] = 0.0
+    r = pastex.advise(plain)["regime"]
+    assert "cohesive_pressure_estimate" not in r
+    assert r["pressure_estimate"] < 0.01 * slow["regime"]["pressure_estimate"]

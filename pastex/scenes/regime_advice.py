@@ -23,6 +23,13 @@ _SOFT_OVERLAP = 0.1
 #: 300 particles at phi_J - 0.015 burst to eta_r ~ 1e5, 1000 particles did not)
 _NEAR_JAMMING = 0.02
 _NEAR_JAMMING_COUNT = 1000
+#: the ram pressure a cohesive billet holds without rate, over phi_0 F_a / d_mean^2:
+#: Rumpf's form of a cohesive network's strength (phi z F_a / (pi d^2)), its
+#: coordination, pi and the die's geometry in one factor, calibrated on the
+#: migration study's cohesive paste (F_a 2 within 0.05 d_ij, phi_0 0.55, mu_p 1,
+#: W0/W 2, L/W 0.5, coupled at k x 0.1: ram pressure 6.1 and 7.3 at V = 1/60 and
+#: 0.005, where the rate term is 0.14 and 0.04; docs/phase-migration.md)
+COHESIVE_PRESSURE_FACTOR = 9.8
 
 
 def rheometer_regime(case, plan) -> dict:
@@ -109,10 +116,36 @@ def extrusion_regime(case, plan) -> dict:
                          "it must dilate to flow; pressure_estimate is the stress at phi_J, "
                          "static_pressure_estimate that at phi_0 and fixed volume; a coupled "
                          "billet holds the dilation back by suction (docs/phase-migration.md)")
-    notes += _regime_notes(out) + _cohesion_notes(contact) + _critical_load_notes(contact)
+    cohesion_notes = _cohesion_notes(contact)
+    if case.drive.kind == "ram" and contact.cohesion > 0:
+        # a yield stress of its own that the rate terms leave out
+        p_coh = cohesive_pressure(paste.fill_fraction, contact.cohesion, paste.diameters)
+        extra["cohesive_pressure_estimate"] = p_coh
+        out["pressure_estimate"] += p_coh
+        cohesion_notes = [f"contact.cohesion = {contact.cohesion:g}: pressure_estimate adds "
+                          f"the cohesive billet's rate-free part, {p_coh:.3g} "
+                          f"({COHESIVE_PRESSURE_FACTOR:g} phi_0 F_a / d_mean^2, calibrated on "
+                          "one cohesive paste and die, docs/phase-migration.md); the other "
+                          "estimates are those of the paste without cohesion"]
+    notes += _regime_notes(out) + cohesion_notes + _critical_load_notes(contact)
     out.update(finite_or_none(extra))
     out.update(hardness_figures(out, contact.stiffness, case.lubrication.h_min, d, plan))
     return _finished(out, notes)
+
+
+def cohesive_pressure(volume_fraction: float, pull_off: float, diameters) -> float:
+    """The rate-free ram pressure of a cohesive billet [force/d^2].
+
+    ``COHESIVE_PRESSURE_FACTOR * phi_0 * F_a / d_mean^2``, ``d_mean`` the
+    mean of the paste's two diameters [d]: the scaling of a cohesive
+    network's strength (Rumpf), with one factor calibrated on the migration
+    study's cohesive paste (:data:`COHESIVE_PRESSURE_FACTOR`). An estimate
+    for advice, within 1.6x of that paste's coupled ram pressure at ram
+    speeds spanning 100x; other dies, cohesion ranges and volume fractions
+    are extrapolations.
+    """
+    d_mean = 0.5 * (diameters[0] + diameters[1])
+    return COHESIVE_PRESSURE_FACTOR * volume_fraction * pull_off / d_mean ** 2
 
 
 def drive_pressure(case) -> float:
