@@ -226,6 +226,7 @@ def chart(rows: list[dict], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharex=True)
     for ax, m, label in zip(axes, METRICS[:2], ("die velocity", "total pressure drop")):
@@ -237,6 +238,7 @@ def chart(rows: list[dict], path: Path) -> None:
         ax.axhspan(-5, 5, color="0.9", zorder=0, label="within 5%")
         ax.axhline(0, color="0.5", lw=0.8)
         ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("production wall time / reference's [-]")
         ax.set_ylabel(f"{label}: error against the reference [%]")
         ax.legend(loc="best", fontsize=8)
