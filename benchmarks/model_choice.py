@@ -136,20 +136,20 @@ def run_name(variant: str, seed: int) -> str:
     return f"{variant.replace('/', '_')}_s{seed}"
 
 
-def stored(store: Path, variant: str, seed: int, duration: float) -> dict | None:
-    """The stored summary of this run, if its stored case is this case."""
-    path = store / f"{run_name(variant, seed)}.json"
+def stored(store: Path, name: str, text: str) -> dict | None:
+    """The stored summary of run ``name``, if its stored case is ``text``."""
+    path = store / f"{name}.json"
     if not path.is_file():
         return None
     record = json.loads(path.read_text())
-    return record["summary"] if record["case"] == case_text(variant, seed, duration) else None
+    return record["summary"] if record["case"] == text else None
 
 
 def run_one(out: Path, store: Path, variant: str, seed: int, duration: float) -> dict:
     """One run (or its stored result)."""
     name = run_name(variant, seed)
     text = case_text(variant, seed, duration)
-    known = stored(store, variant, seed, duration)
+    known = stored(store, name, text)
     if known is not None:
         return known
     target = out / name
@@ -181,16 +181,16 @@ def run_one(out: Path, store: Path, variant: str, seed: int, duration: float) ->
 
 def missing(store: Path, jobs, duration: float) -> list[dict]:
     """The runs not in the store, each with ``pastex advise``'s estimate [s]."""
+    import tomllib
+
     import pastex
 
     rows = []
     for variant, seed in jobs:
-        if stored(store, variant, seed, duration) is None:
-            import tomllib
-
-            advice = pastex.advise(tomllib.loads(case_text(variant, seed, duration)))
-            rows.append({"run": run_name(variant, seed),
-                         "estimated_wall_time_s": advice.get("estimated_wall_time_s")})
+        name, text = run_name(variant, seed), case_text(variant, seed, duration)
+        if stored(store, name, text) is None:
+            advice = pastex.advise(tomllib.loads(text))
+            rows.append({"run": name, "estimated_wall_time_s": advice.get("estimated_wall_time_s")})
     return rows
 
 

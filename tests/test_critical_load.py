@@ -370,19 +370,20 @@ def _sheared_box(contact, steps, seed=11, rate=0.5):
             a = eng.atoms("id", "x", "v", "omega")
             order = np.argsort(a["id"])
             frames.append({k: a[k][order] for k in ("x", "v", "omega")})
-            frames[-1]["rank"] = _owners(eng)[order]
+            frames[-1]["rank"] = _owners(eng)
         stress = eng.stress()
     return frames, stress
 
 
 def _owners(eng):
     """The rank owning each atom, in ID order."""
+    from pastex.parallel import gather_rows
+
     n = eng.lmp.extract_setting("nlocal")
+    if eng.comm is None:
+        return np.zeros(n, dtype=int)
     ids = np.array(eng.lmp.numpy.extract_atom("id")[:n])
-    mine = np.column_stack([ids, np.full(n, 0 if eng.comm is None else eng.comm.Get_rank())])
-    if eng.nprocs > 1:
-        mine = np.concatenate(eng.comm.allgather(mine))
-    return mine[np.argsort(mine[:, 0]), 1]
+    return gather_rows(eng.comm, ids, {"rank": np.full(n, eng.comm.Get_rank())})["rank"]
 
 
 @pytest.mark.parametrize("style", ["gran/hooke/history", "granular"])

@@ -47,7 +47,7 @@ def test_a_stored_run_is_read_and_a_changed_case_runs_again(study, tmp_path):
     assert len(calls) == 2 and longer == {"die_velocity": 0.2}
     assert json.loads((store / "depth3_s1.json").read_text())["case"] == \
         mod.case_text("depth3", 1, 200.0)
-    assert mod.stored(store, "depth3", 1, 160.0) is None
+    assert mod.stored(store, "depth3_s1", mod.case_text("depth3", 1, 160.0)) is None
     assert [r["run"] for r in mod.missing(store, [("depth3", 1)], 200.0)] == []
 
 
