@@ -111,8 +111,16 @@ VARIANTS = {
     # squeeze integrated with the other forces (lubrication-limited step)
     "explicit": ({"lubrication": {"squeeze": "explicit"}}, "reference"),
 }
+#: what each variant is to the reference: a simplification a user may choose
+#: for speed (``pastex advise`` recommends among these), a more complete model
+#: (how far the reference is from the limit), the integrator, or the coupling
+KINDS = {"st0.01": "more complete", "explicit": "integrator", "coupled": "coupling",
+         "coupled_k100": "coupling", "cells1": "coupling"}
 #: where finished runs are kept with the code (case text and summary)
 STORE = ROOT / "benchmarks" / "model_choice_runs"
+#: the chart's verdicts as ``pastex advise`` reads them (pastex.model_choice)
+ADVICE_DATA = ROOT / "pastex" / "data" / "model_choice.json"
+TOLERANCE = 0.05
 METRICS = ("die_velocity", "pressure_drop_total", "extrudate_volume_fraction")
 
 
@@ -215,10 +223,40 @@ def compare(results: dict, variant: str, against: str) -> dict:
     row["cost_vs_reference"] = float(t / t_ref)
     row["seeds"] = min(len(results[variant]), len(results[against]))
     # judged only with a band (two seeds or more on both sides)
-    row["within_5_percent"] = (bool(all(abs(row[f"{m}_error"]) + row[f"{m}_band"] <= 0.05
+    row["within_5_percent"] = (bool(all(abs(row[f"{m}_error"]) + row[f"{m}_band"] <= TOLERANCE
                                         for m in METRICS[:2]))
                                if row["seeds"] > 1 else None)
     return row
+
+
+def complete(store: Path, seeds, duration: float) -> dict:
+    """The stored summaries of every variant stored for all of ``seeds``."""
+    out = {}
+    for v in VARIANTS:
+        found = [stored(store, run_name(v, s), case_text(v, s, duration)) for s in seeds]
+        if all(f is not None for f in found):
+            out[v] = found
+    return out
+
+
+def advice_data(rows: list[dict], seeds, duration: float) -> dict:
+    """The chart as ``pastex advise`` reads it: each row with its changes and kind,
+    figures without a value (one seed: no band) as None."""
+    def finite(x):
+        return x if not isinstance(x, float) or math.isfinite(x) else None
+
+    return {
+        "measured_on": ("the small die's outline (W0 24 d, barrel 36 d, W 8 d, die land 8 d) "
+                        "at the seed's Case A physics (mu_p 1, eta_f 0.05, kn 1e4, full "
+                        "lubrication h_min 0.001 d_ij, St 0.1, depth 5 d, phi_0 0.5, force "
+                        f"drive F = 1), {duration:g} time units, seeds {list(seeds)}"),
+        "tolerance": TOLERANCE,
+        "metrics": list(METRICS[:2]),
+        "reference": REFERENCE,
+        "rows": [{**{k: finite(x) for k, x in r.items()},
+                  "kind": KINDS.get(r["variant"], "simplification"),
+                  "changes": VARIANTS[r["variant"]][0]} for r in rows],
+    }
 
 
 def chart(rows: list[dict], path: Path) -> None:
@@ -279,15 +317,19 @@ def main(argv=None):
     with ThreadPoolExecutor(args.workers) as pool:
         done = list(pool.map(lambda j: run_one(args.out, args.store, j[0], j[1], args.duration),
                              jobs))
-    results: dict[str, list] = {}
-    for (v, _), s in zip(jobs, done):
-        results.setdefault(v, []).append(s)
+    # the chart holds every variant stored for these seeds, not only the ones run now
+    results = complete(args.store, args.seeds, args.duration)
+    for v in {v for v, _ in jobs}:
+        results[v] = [s for (w, _), s in zip(jobs, done) if w == v]
     rows = [compare(results, v, VARIANTS[v][1]) for v in VARIANTS
-            if v in wanted and VARIANTS[v][1] is not None]
+            if v in results and VARIANTS[v][1] in results]
     chart(rows, ROOT / "docs" / "figures" / "model_choice.png")
+    ADVICE_DATA.write_text(json.dumps(advice_data(rows, args.seeds, args.duration),
+                                      indent=1) + "\n")
     line = {"rows": rows, "seeds": args.seeds, "duration": args.duration,
             "cheapest_within_5_percent": min(
-                (r for r in rows if r["within_5_percent"] and r["against"] == "reference"),
+                (r for r in rows if r["within_5_percent"] and r["against"] == "reference"
+                 and KINDS.get(r["variant"], "simplification") == "simplification"),
                 key=lambda r: r["cost_vs_reference"], default={}).get("variant")}
     (ROOT / "benchmarks" / "model_choice.json").write_text(json.dumps(line, indent=1))
     print(json.dumps(line))

@@ -417,7 +417,17 @@ def advise(case: ExtrusionCase) -> dict:
         "duration": run_duration(case), "steps": steps, "particles_estimate": n,
         "particle_steps": steps * n, **wall_time_estimate(case, plan),
         "regime": regime,
+        **_model_choice(case),
     }, warnings)
+
+
+def _model_choice(case: ExtrusionCase) -> dict:
+    """``model_choice``: the model-choice chart's verdicts for this case
+    (:mod:`pastex.model_choice`), when the chart is shipped."""
+    from pastex.model_choice import advice
+
+    found = advice(case)
+    return {} if found is None else {"model_choice": found}
 
 
 # ---------------------------------------------------------------------------

@@ -1,0 +1,163 @@
+"""The model-choice chart's verdicts, as ``pastex advise`` gives them for a die case.
+
+``benchmarks/model_choice.py`` measures, on a small die at the seed's Case A
+physics, the error of each simplification (chapter-2 lubrication, depth 3 d,
+a larger h_min, kn / 4, several at once) against the most complete model on
+die velocity and total pressure drop, with a 3-standard-error band over
+seeds, and its wall time. It writes the chart's rows to
+``pastex/data/model_choice.json``; this module reads them and says, for a
+die case,
+
+* which measured simplifications the case already makes (a case at least as
+  far from the reference as a variant, on every key the variant changes) and
+  what each cost in accuracy where it was measured, and
+* the cheapest measured simplification shown within the tolerance (5%:
+  |error| + band on both figures), or, when none is, why not and which came
+  nearest.
+
+The thresholds are the chart's, measured on one die and one paste
+(docs/scaling.md, "Model choice"): another paste or die may move them, and
+the advice says where they were measured.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+from pathlib import Path
+
+DATA = Path(__file__).resolve().parent / "data" / "model_choice.json"
+
+
+@functools.lru_cache(maxsize=1)
+def chart() -> dict | None:
+    """The chart's rows and where they were measured (None if not shipped)."""
+    if not DATA.is_file():
+        return None
+    return json.loads(DATA.read_text())
+
+
+def case_values(case) -> dict:
+    """The keys the chart's variants change, as ``case`` resolves them.
+
+    Parameters
+    ----------
+    case : ExtrusionCase
+
+    Returns
+    -------
+    dict
+        ``{table: {key: value}}`` with the die's depth [d] as its geometry
+        resolves it (a preset's when unset).
+    """
+    return {
+        "die": {"depth": case.die.geometry().depth},
+        "contact": {"stiffness": case.contact.stiffness},
+        "lubrication": {"model": case.lubrication.model, "h_min": case.lubrication.h_min,
+                        "squeeze": case.lubrication.squeeze},
+        "time": {"stokes_max": case.time.stokes_max},
+    }
+
+
+def _reaches(value, variant, reference) -> bool:
+    """Whether ``value`` is at least as far from ``reference`` as ``variant``
+    is, on the same side (equal for a choice such as a model's name)."""
+    if isinstance(variant, str) or isinstance(reference, str):
+        return value == variant
+    return (value - reference) * math.copysign(1.0, variant - reference) \
+        >= abs(variant - reference) * (1.0 - 1e-9)
+
+
+def _made(values: dict, row: dict, reference: dict) -> bool:
+    changes = row["changes"]
+    return bool(changes) and all(
+        key in values.get(table, {}) and key in reference.get(table, {})
+        and _reaches(values[table][key], v, reference[table][key])
+        for table, keys in changes.items() for key, v in keys.items())
+
+
+def _covers(a: dict, b: dict, reference: dict) -> bool:
+    """Whether variant ``a`` makes every change of variant ``b``, at least as far."""
+    return all(key in a["changes"].get(table, {})
+               and _reaches(a["changes"][table][key], v, reference[table][key])
+               for table, keys in b["changes"].items() for key, v in keys.items())
+
+
+def _figure(row: dict, metric: str) -> str:
+    err, band = row.get(f"{metric}_error"), row.get(f"{metric}_band")
+    if err is None:
+        return "not measured"
+    shown = f"{100 * err:+.1f}%"
+    return shown + (f" +- {100 * band:.1f}%" if band is not None else " (one seed, no band)")
+
+
+def _bound(row: dict, metrics) -> float:
+    """The row's largest |error| + band over ``metrics`` (inf without a band)."""
+    out = 0.0
+    for m in metrics:
+        err, band = row.get(f"{m}_error"), row.get(f"{m}_band")
+        if err is None or band is None:
+            return math.inf
+        out = max(out, abs(err) + band)
+    return out
+
+
+def describe(row: dict, metrics) -> str:
+    """One line: a variant's errors and cost where the chart measured them."""
+    names = {"die_velocity": "die velocity", "pressure_drop_total": "pressure drop"}
+    figures = ", ".join(f"{names.get(m, m)} {_figure(row, m)}" for m in metrics)
+    return (f"{row['variant']}: {figures} at {row['cost_vs_reference']:.2g} of the cost "
+            f"({row['seeds']} seeds)")
+
+
+def advice(case) -> dict | None:
+    """The ``model_choice`` entry of a die case's advice (None without a chart).
+
+    Parameters
+    ----------
+    case : ExtrusionCase
+
+    Returns
+    -------
+    dict
+        ``tolerance`` [-] (relative, on die velocity and pressure drop),
+        ``recommended`` (the cheapest simplification shown within it, or
+        None), ``reason``, ``case_makes`` (one line per measured
+        simplification the case already makes, with its measured errors) and
+        ``measured_on`` (the die and physics of the chart).
+    """
+    data = chart()
+    if data is None:
+        return None
+    tol, metrics, reference = data["tolerance"], data["metrics"], data["reference"]
+    rows = [r for r in data["rows"]
+            if r["kind"] == "simplification" and r["against"] == "reference"]
+    within = sorted((r for r in rows if _bound(r, metrics) <= tol),
+                    key=lambda r: r["cost_vs_reference"])
+    if within:
+        best = within[0]
+        recommended = best["variant"]
+        reason = (f"the cheapest measured simplification within {100 * tol:g}% on die velocity "
+                  f"and pressure drop (error + 3-SE band): {describe(best, metrics)}")
+    else:
+        recommended = None
+        nearest = min(rows, key=lambda r: _bound(r, metrics), default=None)
+        reason = (f"none of the {len(rows)} measured simplifications is shown within "
+                  f"{100 * tol:g}% on die velocity and pressure drop (error + 3-SE band); "
+                  "keep the reference's settings for figures that must hold to "
+                  f"{100 * tol:g}%")
+        if nearest is not None:
+            reason += f"; nearest: {describe(nearest, metrics)}"
+    values = case_values(case)
+    made = [r for r in rows if _made(values, r, reference)]
+    # a variant another made variant covers says less (depth3 under affordable)
+    made = [r for r in made if not any(o is not r and _covers(o, r, reference)
+                                       and not _covers(r, o, reference) for o in made)]
+    out = {"tolerance": tol, "recommended": recommended, "reason": reason,
+           "case_makes": [describe(r, metrics) for r in made],
+           "measured_on": data["measured_on"]}
+    if recommended is None:
+        out["null_reasons"] = {"recommended": f"no measured simplification within "
+                                              f"{100 * tol:g}% (see reason)"}
+    return out

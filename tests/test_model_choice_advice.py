@@ -1,0 +1,137 @@
+"""``pastex advise``'s model choice comes from the measured chart: the shipped
+chart is the stored runs' (recomputed here, not hand-edited), the cheapest
+simplification within 5% is recommended and none when none is shown within,
+and a case is told which measured simplifications it already makes."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+import pastex
+from pastex import model_choice
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _benchmark():
+    spec = importlib.util.spec_from_file_location("model_choice_bench",
+                                                  ROOT / "benchmarks" / "model_choice.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _row(variant, changes, dv, dv_band, dp, dp_band, cost, kind="simplification"):
+    return {"variant": variant, "against": "reference", "kind": kind, "changes": changes,
+            "die_velocity_error": dv, "die_velocity_band": dv_band,
+            "pressure_drop_total_error": dp, "pressure_drop_total_band": dp_band,
+            "cost_vs_reference": cost, "seeds": 2}
+
+
+@pytest.fixture
+def fake_chart(monkeypatch):
+    bench = _benchmark()
+
+    def install(rows):
+        data = {"measured_on": "a test die", "tolerance": 0.05,
+                "metrics": ["die_velocity", "pressure_drop_total"],
+                "reference": bench.REFERENCE, "rows": rows}
+        monkeypatch.setattr(model_choice, "chart", lambda: data)
+    return install
+
+
+def _case(**tables):
+    base = {"scene": "extrusion", "die": {"preset": "small", "depth": 5.0},
+            "lubrication": {"viscosity": 0.05, "squeeze": "implicit"},
+            "contact": {"stiffness": 1.0e4, "friction": 1.0}}
+    for table, keys in tables.items():
+        base.setdefault(table, {}).update(keys)
+        for key in [k for k, v in keys.items() if v is None]:
+            del base[table][key]        # unset: the default
+    return pastex.load_case(base)
+
+
+def test_the_shipped_chart_is_the_stored_runs():
+    bench = _benchmark()
+    shipped = model_choice.chart()
+    assert shipped is not None and shipped["tolerance"] == 0.05
+    results = bench.complete(bench.STORE, [1, 2], 160.0)
+    assert "reference" in results
+    rows = [bench.compare(results, v, bench.VARIANTS[v][1]) for v in bench.VARIANTS
+            if v in results and bench.VARIANTS[v][1] in results]
+    expected = bench.advice_data(rows, [1, 2], 160.0)
+    assert json.loads(json.dumps(expected)) == shipped
+
+
+def test_every_shipped_variant_is_a_case_the_advice_can_read():
+    shipped = model_choice.chart()
+    for row in shipped["rows"]:
+        case = pastex.load_case({"scene": "extrusion", **_benchmark().merged(
+            shipped["reference"], row["changes"])})
+        values = model_choice.case_values(case)
+        for table, keys in row["changes"].items():
+            for key, v in keys.items():
+                if table in values and key in values[table]:
+                    assert values[table][key] == v
+
+
+def test_the_cheapest_within_the_tolerance_is_recommended(fake_chart):
+    fake_chart([
+        _row("depth3", {"die": {"depth": 3.0}}, 0.02, 0.02, -0.01, 0.01, 0.6),
+        _row("kn/4", {"contact": {"stiffness": 2.5e3}}, 0.01, 0.03, 0.0, 0.02, 0.4),
+        # cheaper, but beyond 5% once its band counts
+        _row("hmin0.02", {"lubrication": {"h_min": 0.02}}, 0.03, 0.04, 0.0, 0.01, 0.3),
+        # cheaper still and exact, but not a simplification a user chooses for speed
+        _row("explicit", {"lubrication": {"squeeze": "explicit"}}, 0.0, 0.01, 0.0, 0.01,
+             0.1, kind="integrator"),
+    ])
+    out = model_choice.advice(_case())
+    assert out["recommended"] == "kn/4"
+    assert "0.4 of the cost" in out["reason"]
+    assert out["case_makes"] == []
+
+
+def test_none_is_recommended_when_none_is_shown_within(fake_chart):
+    fake_chart([
+        _row("hmin0.02", {"lubrication": {"h_min": 0.02}}, 0.70, 0.46, -0.11, 0.03, 0.59),
+        _row("affordable", {"die": {"depth": 3.0}, "contact": {"stiffness": 2.5e3},
+                            "lubrication": {"h_min": 0.02}}, 0.90, 0.45, -0.12, 0.02, 0.29),
+        # within on its mean, but one seed gives no band: not shown within
+        _row("kn/4", {"contact": {"stiffness": 2.5e3}}, 0.0, None, 0.0, None, 0.5),
+    ])
+    out = model_choice.advice(_case())
+    assert out["recommended"] is None and "recommended" in out["null_reasons"]
+    assert "none of the 3" in out["reason"] and "nearest: hmin0.02" in out["reason"]
+    advice = pastex.advise(_case())
+    assert advice["model_choice"]["recommended"] is None
+
+
+def test_a_case_is_told_the_simplifications_it_makes(fake_chart):
+    fake_chart([
+        _row("depth3", {"die": {"depth": 3.0}}, 0.05, 0.02, 0.0, 0.01, 0.6),
+        _row("hmin0.005", {"lubrication": {"h_min": 0.005}}, 0.2, 0.1, -0.05, 0.01, 0.8),
+        _row("hmin0.02", {"lubrication": {"h_min": 0.02}}, 0.7, 0.46, -0.11, 0.03, 0.59),
+        _row("chapter2", {"lubrication": {"model": "simple"}}, 0.1, 0.1, 0.1, 0.1, 0.9),
+        _row("kn/4", {"contact": {"stiffness": 2.5e3}}, 0.1, 0.1, 0.1, 0.1, 0.5),
+        _row("affordable", {"die": {"depth": 3.0}, "contact": {"stiffness": 2.5e3},
+                            "lubrication": {"h_min": 0.02}}, 0.90, 0.45, -0.12, 0.02, 0.29),
+    ])
+
+    def made(**tables):
+        return [line.split(":")[0] for line in model_choice.advice(_case(**tables))["case_makes"]]
+
+    # between the reference and a variant: not that variant
+    assert made(lubrication={"h_min": 0.002}) == []
+    # h_min 0.01 goes as far as 0.005, not as far as 0.02
+    assert made(lubrication={"h_min": 0.01}) == ["hmin0.005"]
+    # 0.03 goes beyond both; 0.02's error says more than 0.005's
+    assert made(lubrication={"h_min": 0.03}) == ["hmin0.02"]
+    # the preset's depth (3 d on the small die) counts when the case sets none
+    assert made(die={"depth": None}) == ["depth3"]
+    # all of 'affordable' at once: the combination is reported, not its parts
+    assert made(die={"depth": 3.0}, contact={"stiffness": 2.0e3},
+                lubrication={"h_min": 0.02}) == ["affordable"]
+    # a choice by name counts only when equal, and stiffer than the reference is no saving
+    assert made(lubrication={"model": "simple"}, contact={"stiffness": 2.0e4}) == ["chapter2"]
