@@ -19,10 +19,12 @@ one thing:
   implicit, the step is the contact's and they save little)
 * ``kn/4``: kn = 2.5e3
 * ``st0.01``: St <= 0.01 (more complete than the reference: how far the
-  seed's St is from the limit)
+  seed's St is from the limit); ``st0.3``: St <= 0.3 (heavier particles, a
+  step 1.7x longer)
 * ``cheap``: h_min 0.02, depth 3, chapter-2 lubrication together
 * ``affordable``: depth 3, kn/4 and h_min 0.02 together, the settings that
   bring the seed-size die's estimate 18.7x below its explicit-squeeze one
+* ``lean``: depth 3, kn/4 and St 0.3 together, h_min kept at 0.001
 * ``explicit``: the squeeze integrated with the other forces (the seed's
   integrator): the step lubrication-limited, ~5x the reference's cost
 
@@ -97,12 +99,20 @@ VARIANTS = {
     "hmin0.02": ({"lubrication": {"h_min": 0.02}}, "reference"),
     "kn/4": ({"contact": {"stiffness": 2.5e3}}, "reference"),
     "st0.01": ({"time": {"stokes_max": 0.01}}, "reference"),
+    # heavier particles: the step ~ sqrt(m), 1.7x longer (the seed's St <= 0.1
+    # argues inertia away; this measures what 0.3 keeps)
+    "st0.3": ({"time": {"stokes_max": 0.3}}, "reference"),
     "cheap": ({"lubrication": {"h_min": 0.02, "model": "simple"}, "die": {"depth": 3.0}},
               "reference"),
     # the candidate for the seed-size die (pastex advise on examples/seed_die.toml
     # with these: 6.9e5 s, 18.7x below the 1.3e7 s of the explicit squeeze)
     "affordable": ({"die": {"depth": 3.0}, "contact": {"stiffness": 2.5e3},
                     "lubrication": {"h_min": 0.02}}, "reference"),
+    # the seed-size die's other candidate, h_min kept: depth 3, kn/4, St 0.3
+    # (pastex advise on examples/seed_die.toml with these: 14x below its
+    # explicit-squeeze estimate in one side-by-side run)
+    "lean": ({"die": {"depth": 3.0}, "contact": {"stiffness": 2.5e3},
+              "time": {"stokes_max": 0.3}}, "reference"),
     "coupled": ({"coupling": {"enabled": True}}, "reference"),
     "coupled_k100": ({"coupling": {"enabled": True, "permeability_scale": 100.0}},
                      "reference"),
