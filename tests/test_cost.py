@@ -122,3 +122,28 @@ def test_a_probe_that_fails_leaves_the_static_estimate(tmp_path, calibration, mo
     a = pastex.advise(_die(tmp_path))
     assert a["speed_source"] == "static" and a["estimated_wall_time_s"] > 0
     assert not calibration.exists()         # nothing stored: the next advise tries again
+
+
+def test_a_probe_on_a_busy_machine_stores_the_figure_of_an_idle_one(tmp_path, calibration):
+    """Other work on the cores (here twice as many busy processes as cores)
+    must not slow the stored figure down with them: the probe counts its
+    own CPU time (the wall clock would give ~0.4 of the idle figure)."""
+    import os
+    import subprocess
+    import sys
+
+    case = _die(tmp_path)
+    idle = pastex.advise(case)["measured_speed"]
+    calibration.unlink()
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
+            for _ in range(2 * (os.cpu_count() or 1))]
+    try:
+        time.sleep(0.5)
+        busy = pastex.advise(case)
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+    assert busy["speed_source"] == "probe"
+    # shared caches and memory still cost a little (0.83 with two runs on two cores)
+    assert busy["measured_speed"] > 0.65 * idle, (busy["measured_speed"], idle)
