@@ -249,13 +249,26 @@ def complete(store: Path, seeds, duration: float) -> dict:
     return out
 
 
-def advice_data(rows: list[dict], seeds, duration: float) -> dict:
+def resolution(reference: list[dict]) -> dict:
+    """The reference's own 3-standard-error band over its seeds, relative to
+    its mean, per metric: what a variant's error can be resolved to (its band
+    is at least this over sqrt(2) with as many seeds)."""
+    out = {}
+    for m in METRICS[:2]:
+        mean, se = mean_se(s.get(m) for s in reference)
+        out[m] = 3.0 * se / abs(mean) if mean and math.isfinite(se) else None
+    return out
+
+
+def advice_data(rows: list[dict], seeds, duration: float, reference: list[dict]) -> dict:
     """The chart as ``pastex advise`` reads it: each row with its changes and kind,
-    figures without a value (one seed: no band) as None."""
+    figures without a value (one seed: no band) as None, and the reference's
+    own band (:func:`resolution`)."""
     def finite(x):
         return x if not isinstance(x, float) or math.isfinite(x) else None
 
     return {
+        "reference_band": resolution(reference),
         "measured_on": ("the small die's outline (W0 24 d, barrel 36 d, W 8 d, die land 8 d) "
                         "at the seed's Case A physics (mu_p 1, eta_f 0.05, kn 1e4, full "
                         "lubrication h_min 0.001 d_ij, St 0.1, depth 5 d, phi_0 0.5, force "
@@ -334,8 +347,8 @@ def main(argv=None):
     rows = [compare(results, v, VARIANTS[v][1]) for v in VARIANTS
             if v in results and VARIANTS[v][1] in results]
     chart(rows, ROOT / "docs" / "figures" / "model_choice.png")
-    ADVICE_DATA.write_text(json.dumps(advice_data(rows, args.seeds, args.duration),
-                                      indent=1) + "\n")
+    ADVICE_DATA.write_text(json.dumps(advice_data(rows, args.seeds, args.duration,
+                                                  results["reference"]), indent=1) + "\n")
     line = {"rows": rows, "seeds": args.seeds, "duration": args.duration,
             "cheapest_within_5_percent": min(
                 (r for r in rows if r["within_5_percent"] and r["against"] == "reference"

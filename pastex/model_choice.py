@@ -149,6 +149,14 @@ def advice(case) -> dict | None:
                   f"{100 * tol:g}%")
         if nearest is not None:
             reason += f"; nearest: {describe(nearest, metrics)}"
+        coarse = {m: b for m, b in data.get("reference_band", {}).items()
+                  if b is not None and b > 0.5 * tol}
+        if coarse:
+            names = {"die_velocity": "die velocity", "pressure_drop_total": "pressure drop"}
+            reason += ("; the reference itself is known only to " + ", ".join(
+                f"+- {100 * b:.0f}% in {names.get(m, m)}" for m, b in coarse.items())
+                + " over its seeds, too coarse to show any variant within "
+                f"{100 * tol:g}% there without many more seeds")
     values = case_values(case)
     made = [r for r in rows if _made(values, r, reference)]
     # a variant another made variant covers says less (depth3 under affordable)

@@ -34,10 +34,11 @@ def _row(variant, changes, dv, dv_band, dp, dp_band, cost, kind="simplification"
 def fake_chart(monkeypatch):
     bench = _benchmark()
 
-    def install(rows):
+    def install(rows, reference_band=None):
         data = {"measured_on": "a test die", "tolerance": 0.05,
                 "metrics": ["die_velocity", "pressure_drop_total"],
-                "reference": bench.REFERENCE, "rows": rows}
+                "reference": bench.REFERENCE, "rows": rows,
+                "reference_band": reference_band or {}}
         monkeypatch.setattr(model_choice, "chart", lambda: data)
     return install
 
@@ -61,7 +62,7 @@ def test_the_shipped_chart_is_the_stored_runs():
     assert "reference" in results
     rows = [bench.compare(results, v, bench.VARIANTS[v][1]) for v in bench.VARIANTS
             if v in results and bench.VARIANTS[v][1] in results]
-    expected = bench.advice_data(rows, [1, 2], 160.0)
+    expected = bench.advice_data(rows, [1, 2], 160.0, results["reference"])
     assert json.loads(json.dumps(expected)) == shipped
 
 
@@ -100,10 +101,13 @@ def test_none_is_recommended_when_none_is_shown_within(fake_chart):
                             "lubrication": {"h_min": 0.02}}, 0.90, 0.45, -0.12, 0.02, 0.29),
         # within on its mean, but one seed gives no band: not shown within
         _row("kn/4", {"contact": {"stiffness": 2.5e3}}, 0.0, None, 0.0, None, 0.5),
-    ])
+    ], reference_band={"die_velocity": 0.31, "pressure_drop_total": 0.016})
     out = model_choice.advice(_case())
     assert out["recommended"] is None and "recommended" in out["null_reasons"]
     assert "none of the 3" in out["reason"] and "nearest: hmin0.02" in out["reason"]
+    # the figure the reference cannot resolve is named, the one it can is not
+    assert "+- 31% in die velocity" in out["reason"]
+    assert "in pressure drop" not in out["reason"]
     advice = pastex.advise(_case())
     assert advice["model_choice"]["recommended"] is None
 
