@@ -103,6 +103,17 @@ def _bound(row: dict, metrics) -> float:
     return out
 
 
+def verdict(row: dict, metric: str, tol: float) -> str:
+    """"within" (|error| + band <= tol), "beyond" (|error| - band > tol) or
+    "unresolved" (the band straddles the tolerance, or there is no band)."""
+    err, band = row.get(f"{metric}_error"), row.get(f"{metric}_band")
+    if err is None or band is None:
+        return "unresolved"
+    if abs(err) + band <= tol:
+        return "within"
+    return "beyond" if abs(err) - band > tol else "unresolved"
+
+
 def describe(row: dict, metrics) -> str:
     """One line: a variant's errors and cost where the chart measured them."""
     names = {"die_velocity": "die velocity", "pressure_drop_total": "pressure drop"}
@@ -124,8 +135,10 @@ def advice(case) -> dict | None:
         ``tolerance`` [-] (relative, on die velocity and pressure drop),
         ``recommended`` (the cheapest simplification shown within it, or
         None), ``reason``, ``case_makes`` (one line per measured
-        simplification the case already makes, with its measured errors) and
-        ``measured_on`` (the die and physics of the chart).
+        simplification the case already makes, with its measured errors),
+        ``not_ruled_out`` (the simplifications neither shown within nor shown
+        beyond the tolerance on every figure, cheapest first: what more seeds
+        could settle) and ``measured_on`` (the die and physics of the chart).
     """
     data = chart()
     if data is None:
@@ -157,6 +170,10 @@ def advice(case) -> dict | None:
                 f"+- {100 * b:.0f}% in {names.get(m, m)}" for m, b in coarse.items())
                 + " over its seeds, too coarse to show any variant within "
                 f"{100 * tol:g}% there without many more seeds")
+    # neither shown within nor shown beyond: what more seeds could settle
+    open_rows = sorted((r for r in rows if r not in within
+                        and all(verdict(r, m, tol) != "beyond" for m in metrics)),
+                       key=lambda r: r["cost_vs_reference"])
     values = case_values(case)
     made = [r for r in rows if _made(values, r, reference)]
     # a variant another made variant covers says less (depth3 under affordable)
@@ -164,6 +181,8 @@ def advice(case) -> dict | None:
                                        and not _covers(r, o, reference) for o in made)]
     out = {"tolerance": tol, "recommended": recommended, "reason": reason,
            "case_makes": [describe(r, metrics) for r in made],
+           "not_ruled_out": [describe(r, metrics) + ": " + ", ".join(
+               f"{m} {verdict(r, m, tol)}" for m in metrics) for r in open_rows],
            "measured_on": data["measured_on"]}
     if recommended is None:
         out["null_reasons"] = {"recommended": f"no measured simplification within "

@@ -90,6 +90,8 @@ def test_the_cheapest_within_the_tolerance_is_recommended(fake_chart):
     ])
     out = model_choice.advice(_case())
     assert out["recommended"] == "kn/4"
+    # depth3 within too (dearer); hmin0.02's band straddles 5% on die velocity
+    assert [x.split(":")[0] for x in out["not_ruled_out"]] == ["hmin0.02"]
     assert "0.4 of the cost" in out["reason"]
     assert out["case_makes"] == []
 
@@ -105,6 +107,10 @@ def test_none_is_recommended_when_none_is_shown_within(fake_chart):
     out = model_choice.advice(_case())
     assert out["recommended"] is None and "recommended" in out["null_reasons"]
     assert "none of the 3" in out["reason"] and "nearest: hmin0.02" in out["reason"]
+    # hmin0.02 and affordable are shown beyond on both; kn/4 has no band
+    assert [x.split(":")[0] for x in out["not_ruled_out"]] == ["kn/4"]
+    assert out["not_ruled_out"][0].endswith(
+        "die_velocity unresolved, pressure_drop_total unresolved")
     # the figure the reference cannot resolve is named, the one it can is not
     assert "+- 31% in die velocity" in out["reason"]
     assert "in pressure drop" not in out["reason"]
