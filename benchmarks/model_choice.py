@@ -239,14 +239,26 @@ def compare(results: dict, variant: str, against: str) -> dict:
     return row
 
 
-def complete(store: Path, seeds, duration: float) -> dict:
-    """The stored summaries of every variant stored for all of ``seeds``."""
+def stored_results(store: Path, duration: float) -> dict:
+    """Every run in the store of this benchmark's cases at ``duration``:
+    ``{variant: [summary, ...]}`` in seed order, whatever seeds were run (a
+    run whose stored case is not today's is left out)."""
     out = {}
     for v in VARIANTS:
-        found = [stored(store, run_name(v, s), case_text(v, s, duration)) for s in seeds]
-        if all(f is not None for f in found):
+        prefix = run_name(v, 0)[:-1]            # "kn_4_s"
+        seeds = sorted(int(f.stem[len(prefix):]) for f in store.glob(f"{prefix}*.json")
+                       if f.stem[len(prefix):].isdigit())
+        found = [x for x in (stored(store, run_name(v, s), case_text(v, s, duration))
+                             for s in seeds) if x is not None]
+        if found:
             out[v] = found
     return out
+
+
+def chart_rows(results: dict) -> list[dict]:
+    """One row per variant with runs, against its comparison's runs."""
+    return [compare(results, v, VARIANTS[v][1]) for v in VARIANTS
+            if v in results and VARIANTS[v][1] in results]
 
 
 def resolution(reference: list[dict]) -> dict:
@@ -260,7 +272,7 @@ def resolution(reference: list[dict]) -> dict:
     return out
 
 
-def advice_data(rows: list[dict], seeds, duration: float, reference: list[dict]) -> dict:
+def advice_data(rows: list[dict], duration: float, reference: list[dict]) -> dict:
     """The chart as ``pastex advise`` reads it: each row with its changes and kind,
     figures without a value (one seed: no band) as None, and the reference's
     own band (:func:`resolution`)."""
@@ -272,7 +284,9 @@ def advice_data(rows: list[dict], seeds, duration: float, reference: list[dict])
         "measured_on": ("the small die's outline (W0 24 d, barrel 36 d, W 8 d, die land 8 d) "
                         "at the seed's Case A physics (mu_p 1, eta_f 0.05, kn 1e4, full "
                         "lubrication h_min 0.001 d_ij, St 0.1, depth 5 d, phi_0 0.5, force "
-                        f"drive F = 1), {duration:g} time units, seeds {list(seeds)}"),
+                        f"drive F = 1), {duration:g} time units, {len(reference)} seeds of "
+                        "the reference"),
+        "duration": duration,
         "tolerance": TOLERANCE,
         "metrics": list(METRICS[:2]),
         "reference": REFERENCE,
@@ -338,18 +352,19 @@ def main(argv=None):
         return
     args.out.mkdir(parents=True, exist_ok=True)
     with ThreadPoolExecutor(args.workers) as pool:
-        done = list(pool.map(lambda j: run_one(args.out, args.store, j[0], j[1], args.duration),
-                             jobs))
-    # the chart holds every variant stored for these seeds, not only the ones run now
-    results = complete(args.store, args.seeds, args.duration)
-    for v in {v for v, _ in jobs}:
-        results[v] = [s for (w, _), s in zip(jobs, done) if w == v]
-    rows = [compare(results, v, VARIANTS[v][1]) for v in VARIANTS
-            if v in results and VARIANTS[v][1] in results]
+        list(pool.map(lambda j: run_one(args.out, args.store, j[0], j[1], args.duration),
+                      jobs))
+    # the chart holds every stored run of these cases, not only the ones run now
+    # (each finished run is stored: the store is the whole record)
+    results = stored_results(args.store, args.duration)
+    rows = chart_rows(results)
     chart(rows, ROOT / "docs" / "figures" / "model_choice.png")
-    ADVICE_DATA.write_text(json.dumps(advice_data(rows, args.seeds, args.duration,
-                                                  results["reference"]), indent=1) + "\n")
-    line = {"rows": rows, "seeds": args.seeds, "duration": args.duration,
+    if args.store.resolve() == STORE.resolve():
+        # what pastex advise reads: only from the store kept with the code
+        ADVICE_DATA.write_text(json.dumps(advice_data(rows, args.duration,
+                                                      results["reference"]), indent=1) + "\n")
+    line = {"rows": rows, "reference_seeds": len(results["reference"]),
+            "duration": args.duration,
             "cheapest_within_5_percent": min(
                 (r for r in rows if r["within_5_percent"] and r["against"] == "reference"
                  and KINDS.get(r["variant"], "simplification") == "simplification"),

@@ -35,10 +35,10 @@ from pastex.errors import RunFailed
 
 #: particles of the probe's box [-] (large enough for a bulk neighbour count)
 PROBE_PARTICLES = 400
-#: wall time of the probe's timed part [s]
+#: CPU time of the probe's timed part [s]
 PROBE_SECONDS = 1.0
 #: version of the probe: a stored figure of another version is measured again
-PROBE_VERSION = 1
+PROBE_VERSION = 2
 #: densest box the probe packs (frictionless compression relaxes reliably below it)
 MAX_PROBE_FRACTION = 0.62
 #: preparation speed over production speed assumed when nothing is measured
@@ -240,26 +240,27 @@ def measured_speed(contact, lubrication, diameters, number_share, volume_fractio
 def _timed_run(eng, particles: int, seconds: float) -> float:
     """Particle-steps per second of the engine's current model [1/s].
 
-    Timed in the CPU time of this process, not the wall clock: on a machine
-    whose cores other work shares, the wall clock would store a figure as
-    slow as the load made it (1.9x here with two runs on the two cores),
-    and every later estimate of the model would keep it. LAMMPS runs on
-    this process's one thread, so on an idle machine the two clocks agree.
+    Timed in the CPU time of the calling thread (where LAMMPS runs: the
+    plugin has no OpenMP), not the wall clock: on a machine whose cores
+    other work shares, the wall clock would store a figure as slow as the
+    load made it (1.9x here with two runs on the two cores), and every later
+    estimate of the model would keep it. On an idle machine the two clocks
+    agree.
     """
     eng.run(20)                                 # neighbour lists, first contacts
     steps, elapsed = 50, 0.0
     while True:
-        t0 = time.process_time()
+        t0 = time.thread_time()
         eng.run(steps)
-        elapsed = time.process_time() - t0
+        elapsed = time.thread_time() - t0
         if elapsed >= 0.2 * seconds or steps >= 1_000_000:
             break
         steps = int(steps * max(2.0, 0.25 * seconds / max(elapsed, 1e-6)))
     # the timed part proper, sized from the trial
     n = max(steps, int(steps * seconds / max(elapsed, 1e-6)))
-    t0 = time.process_time()
+    t0 = time.thread_time()
     eng.run(n)
-    return particles * n / max(time.process_time() - t0, 1e-9)
+    return particles * n / max(time.thread_time() - t0, 1e-9)
 
 
 def _probe(contact, lubrication, diameters, number_share, phi, density, dt, rate):

@@ -63,18 +63,28 @@ def case_values(case) -> dict:
 def _reaches(value, variant, reference) -> bool:
     """Whether ``value`` is at least as far from ``reference`` as ``variant``
     is, on the same side (equal for a choice such as a model's name)."""
-    if isinstance(variant, str) or isinstance(reference, str):
+    if isinstance(variant, str) or isinstance(reference, str) or variant == reference:
         return value == variant
     return (value - reference) * math.copysign(1.0, variant - reference) \
         >= abs(variant - reference) * (1.0 - 1e-9)
 
 
+#: choices a measured error is conditional on: a case whose lubrication is
+#: another model than the row's (the reference's unless the row changes it)
+#: is not told the row's h_min error, measured with that model
+_CONTEXT = (("lubrication", "model"),)
+
+
 def _made(values: dict, row: dict, reference: dict) -> bool:
     changes = row["changes"]
-    return bool(changes) and all(
-        key in values.get(table, {}) and key in reference.get(table, {})
-        and _reaches(values[table][key], v, reference[table][key])
-        for table, keys in changes.items() for key, v in keys.items())
+    if not changes:
+        return False
+    for table, key in _CONTEXT:
+        if key not in changes.get(table, {}) and values[table][key] != reference[table][key]:
+            return False
+    return all(key in values.get(table, {}) and key in reference.get(table, {})
+               and _reaches(values[table][key], v, reference[table][key])
+               for table, keys in changes.items() for key, v in keys.items())
 
 
 def _covers(a: dict, b: dict, reference: dict) -> bool:
@@ -179,6 +189,12 @@ def advice(case) -> dict | None:
     # a variant another made variant covers says less (depth3 under affordable)
     made = [r for r in made if not any(o is not r and _covers(o, r, reference)
                                        and not _covers(r, o, reference) for o in made)]
+    squeeze = reference["lubrication"].get("squeeze")
+    if squeeze and values["lubrication"]["squeeze"] != squeeze:
+        reason += (f"; the chart's costs are with lubrication.squeeze = {squeeze!r}: with the "
+                   f"case's {values['lubrication']['squeeze']!r} the step is "
+                   "lubrication-limited and a larger h_min saves more than the chart says "
+                   "(docs/time-step.md)")
     out = {"tolerance": tol, "recommended": recommended, "reason": reason,
            "case_makes": [describe(r, metrics) for r in made],
            "not_ruled_out": [describe(r, metrics) + ": " + ", ".join(

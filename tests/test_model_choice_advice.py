@@ -55,15 +55,17 @@ def _case(**tables):
 
 
 def test_the_shipped_chart_is_the_stored_runs():
+    """(A stored run whose case is no longer the benchmark's is not the chart's:
+    a change to the benchmark's cases fails here until the chart is rebuilt.)"""
     bench = _benchmark()
     shipped = model_choice.chart()
     assert shipped is not None and shipped["tolerance"] == 0.05
-    results = bench.complete(bench.STORE, [1, 2], 160.0)
-    assert "reference" in results
-    rows = [bench.compare(results, v, bench.VARIANTS[v][1]) for v in bench.VARIANTS
-            if v in results and bench.VARIANTS[v][1] in results]
-    expected = bench.advice_data(rows, [1, 2], 160.0, results["reference"])
+    results = bench.stored_results(bench.STORE, shipped["duration"])
+    assert len(results.get("reference", [])) >= 2
+    expected = bench.advice_data(bench.chart_rows(results), shipped["duration"],
+                                 results["reference"])
     assert json.loads(json.dumps(expected)) == shipped
+    assert {r["variant"] for r in shipped["rows"]} == set(results) - {"reference"}
 
 
 def test_every_shipped_variant_is_a_case_the_advice_can_read():
@@ -74,8 +76,9 @@ def test_every_shipped_variant_is_a_case_the_advice_can_read():
         values = model_choice.case_values(case)
         for table, keys in row["changes"].items():
             for key, v in keys.items():
-                if table in values and key in values[table]:
-                    assert values[table][key] == v
+                if row["kind"] == "coupling":
+                    continue        # judged by the migration number, not here
+                assert values[table][key] == v
 
 
 def test_the_cheapest_within_the_tolerance_is_recommended(fake_chart):
@@ -145,3 +148,14 @@ def test_a_case_is_told_the_simplifications_it_makes(fake_chart):
                 lubrication={"h_min": 0.02}) == ["affordable"]
     # a choice by name counts only when equal, and stiffer than the reference is no saving
     assert made(lubrication={"model": "simple"}, contact={"stiffness": 2.0e4}) == ["chapter2"]
+    # an h_min error measured with the full model is not another model's
+    assert made(lubrication={"model": "simple", "h_min": 0.03}) == ["chapter2"]
+    assert made(lubrication={"model": "none", "squeeze": "explicit"}) == []
+
+
+def test_an_explicit_squeeze_is_told_the_chart_s_costs_are_implicit(fake_chart):
+    fake_chart([_row("hmin0.02", {"lubrication": {"h_min": 0.02}}, 0.7, 0.46, -0.11, 0.03,
+                     0.59)])
+    assert "squeeze" not in model_choice.advice(_case())["reason"]
+    explicit = model_choice.advice(_case(lubrication={"squeeze": "explicit"}))["reason"]
+    assert "lubrication.squeeze = 'implicit'" in explicit and "'explicit'" in explicit
