@@ -124,10 +124,13 @@ def verdict(row: dict, metric: str, tol: float) -> str:
     return "beyond" if abs(err) - band > tol else "unresolved"
 
 
+#: the chart's figures as the advice names them
+NAMES = {"die_velocity": "die velocity", "pressure_drop_total": "pressure drop"}
+
+
 def describe(row: dict, metrics) -> str:
     """One line: a variant's errors and cost where the chart measured them."""
-    names = {"die_velocity": "die velocity", "pressure_drop_total": "pressure drop"}
-    figures = ", ".join(f"{names.get(m, m)} {_figure(row, m)}" for m in metrics)
+    figures = ", ".join(f"{NAMES.get(m, m)} {_figure(row, m)}" for m in metrics)
     return (f"{row['variant']}: {figures} at {row['cost_vs_reference']:.2g} of the cost "
             f"({row['seeds']} seeds)")
 
@@ -175,9 +178,8 @@ def advice(case) -> dict | None:
         coarse = {m: b for m, b in data.get("reference_band", {}).items()
                   if b is not None and b > 0.5 * tol}
         if coarse:
-            names = {"die_velocity": "die velocity", "pressure_drop_total": "pressure drop"}
             reason += ("; the reference itself is known only to " + ", ".join(
-                f"+- {100 * b:.0f}% in {names.get(m, m)}" for m, b in coarse.items())
+                f"+- {100 * b:.0f}% in {NAMES.get(m, m)}" for m, b in coarse.items())
                 + " over its seeds, too coarse to show any variant within "
                 f"{100 * tol:g}% there without many more seeds")
     # neither shown within nor shown beyond: what more seeds could settle
@@ -198,7 +200,7 @@ def advice(case) -> dict | None:
     out = {"tolerance": tol, "recommended": recommended, "reason": reason,
            "case_makes": [describe(r, metrics) for r in made],
            "not_ruled_out": [describe(r, metrics) + ": " + ", ".join(
-               f"{m} {verdict(r, m, tol)}" for m in metrics) for r in open_rows],
+               f"{NAMES.get(m, m)} {verdict(r, m, tol)}" for m in metrics) for r in open_rows],
            "measured_on": data["measured_on"]}
     if recommended is None:
         out["null_reasons"] = {"recommended": f"no measured simplification within "

@@ -113,7 +113,7 @@ def test_none_is_recommended_when_none_is_shown_within(fake_chart):
     # hmin0.02 and affordable are shown beyond on both; kn/4 has no band
     assert [x.split(":")[0] for x in out["not_ruled_out"]] == ["kn/4"]
     assert out["not_ruled_out"][0].endswith(
-        "die_velocity unresolved, pressure_drop_total unresolved")
+        "die velocity unresolved, pressure drop unresolved")
     # the figure the reference cannot resolve is named, the one it can is not
     assert "+- 31% in die velocity" in out["reason"]
     assert "in pressure drop" not in out["reason"]
