@@ -301,19 +301,26 @@ def chart(rows: list[dict], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import NullFormatter
+    from matplotlib.ticker import FixedLocator, FormatStrFormatter, NullLocator
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharex=True)
+    costs = [r["cost_vs_reference"] for r in rows] or [1.0]
+    ticks = [t for t in (0.1, 0.2, 0.3, 0.5, 0.7, 1, 2, 3, 5, 10)
+             if 0.7 * min(costs) <= t <= 1.4 * max(costs)]
     for ax, m, label in zip(axes, METRICS[:2], ("die velocity", "total pressure drop")):
-        for r in rows:
+        # one colour and marker per variant, the same in both panels (variants
+        # of nearly one cost would hide each other's labels)
+        for i, r in enumerate(rows):
             ax.errorbar(r["cost_vs_reference"], 100 * r[f"{m}_error"],
-                        yerr=100 * r[f"{m}_band"], fmt="o", capsize=3)
-            ax.annotate(r["variant"], (r["cost_vs_reference"], 100 * r[f"{m}_error"]),
-                        textcoords="offset points", xytext=(4, 4), fontsize=8)
+                        yerr=100 * r[f"{m}_band"], fmt="osD^v<>p*h"[i % 10], capsize=3,
+                        color=f"C{i % 10}", label=r["variant"])
         ax.axhspan(-5, 5, color="0.9", zorder=0, label="within 5%")
         ax.axhline(0, color="0.5", lw=0.8)
         ax.set_xscale("log")
-        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlim(0.7 * min(costs), 1.4 * max(costs))
+        ax.xaxis.set_major_locator(FixedLocator(ticks))
+        ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
+        ax.xaxis.set_minor_locator(NullLocator())
         ax.set_xlabel("production wall time / reference's [-]")
         ax.set_ylabel(f"{label}: error against the reference [%]")
         ax.legend(loc="best", fontsize=8)
