@@ -168,6 +168,16 @@ def plot(results: dict, doc: dict, path: Path) -> Path:
             bx.semilogx(v, dphi, marker=style[name]["marker"], ls=style[name]["ls"],
                         mfc=style[name].get("mfc", colour), color=colour,
                         label=f"{name}, L = {length:g} d")
+    # plain numbers at the data's velocities (log axes' own labels overlap here)
+    from matplotlib.ticker import FixedLocator, FormatStrFormatter, NullFormatter
+
+    velocities = np.unique(np.round(ref.velocity, 6))
+    for axis in (ax.xaxis, bx.xaxis, ax.yaxis):
+        axis.set_minor_formatter(NullFormatter())
+        axis.set_major_formatter(FormatStrFormatter("%g"))
+    for axis in (ax.xaxis, bx.xaxis):
+        axis.set_major_locator(FixedLocator(velocities))
+    ax.yaxis.set_major_locator(FixedLocator([0.5, 1, 2, 3, 4, 6, 8, 10, 15, 20, 30, 40, 60]))
     ax.set_xlabel("die-land velocity V [d/time]")
     ax.set_ylabel("die-entry pressure P [stress]")
     ax.set_title("Benbow-Bridgwater data and 4-parameter fits\n"
