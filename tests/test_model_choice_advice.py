@@ -3,24 +3,17 @@ chart is the stored runs' (recomputed here, not hand-edited), the cheapest
 simplification within 5% is recommended and none when none is shown within,
 and a case is told which measured simplifications it already makes."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
 import pastex
 from pastex import model_choice
-
-ROOT = Path(__file__).resolve().parents[1]
+from tests.validation.examples import load_script
 
 
 def _benchmark():
-    spec = importlib.util.spec_from_file_location("model_choice_bench",
-                                                  ROOT / "benchmarks" / "model_choice.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("benchmarks/model_choice.py", "model_choice_bench")
 
 
 def _row(variant, changes, dv, dv_band, dp, dp_band, cost, kind="simplification"):

@@ -3,21 +3,17 @@ of the same case is read, not rerun; a changed case runs again; a killed run
 of another case is not resumed. ``pastex run`` is replaced by a stand-in that
 writes a summary and counts its calls (the runs themselves take hours)."""
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.validation.examples import load_script
 
 
 @pytest.fixture
 def study(monkeypatch):
-    spec = importlib.util.spec_from_file_location("model_choice",
-                                                  ROOT / "benchmarks" / "model_choice.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("benchmarks/model_choice.py", "model_choice")
     calls = []
 
     def fake_run(cmd, check):

@@ -21,3 +21,13 @@ def load_example(name: str):
         del sys.modules[name]
         raise
     return mod
+
+
+def load_script(relative: str, name: str):
+    """The repository's script ``relative`` (e.g. ``benchmarks/model_choice.py``)
+    as a fresh module ``name``, not registered: each call gets its own copy, so
+    a test may patch it freely."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / relative)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
