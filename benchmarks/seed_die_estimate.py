@@ -54,8 +54,9 @@ def main() -> None:
     base = tomllib.loads(SEED_DIE.read_text())
     variants, kinds = _variants()
     implicit = {"lubrication": {"squeeze": "implicit"}}
-    verdicts = {r["variant"]: r for r in (model_choice.chart() or {}).get("rows", [])}
-    tol = (model_choice.chart() or {}).get("tolerance", 0.05)
+    data = model_choice.chart() or {}
+    verdicts = {r["variant"]: r for r in data.get("rows", [])}
+    tol = data.get("tolerance", 0.05)
     cases = {"seed settings": base, "implicit squeeze": with_changes(base, implicit)}
     for name, (change, against) in variants.items():
         if against == "reference" and kinds.get(name, "simplification") == "simplification":

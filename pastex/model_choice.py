@@ -103,7 +103,8 @@ def _figure(row: dict, metric: str) -> str:
 
 
 def _bound(row: dict, metrics) -> float:
-    """The row's largest |error| + band over ``metrics`` (inf without a band)."""
+    """The row's largest |error| + band over ``metrics`` (inf without a band):
+    how near a row not shown within comes."""
     out = 0.0
     for m in metrics:
         err, band = row.get(f"{m}_error"), row.get(f"{m}_band")
@@ -159,7 +160,7 @@ def advice(case) -> dict | None:
     tol, metrics, reference = data["tolerance"], data["metrics"], data["reference"]
     rows = [r for r in data["rows"]
             if r["kind"] == "simplification" and r["against"] == "reference"]
-    within = sorted((r for r in rows if _bound(r, metrics) <= tol),
+    within = sorted((r for r in rows if all(verdict(r, m, tol) == "within" for m in metrics)),
                     key=lambda r: r["cost_vs_reference"])
     if within:
         best = within[0]
