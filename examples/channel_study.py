@@ -13,11 +13,12 @@ checks the seed's chapter-5 statements with numbers:
 
 Usage::
 
-    python examples/channel_study.py --out runs/channel_study            # 3 seeds x 3 forces
+    python examples/channel_study.py --out runs/channel_study --workers 2  # 3 seeds x 3 forces
     python examples/channel_study.py --out /tmp/cs --quick               # one small run each
 
 The study is long (each run of the default case is minutes on one core):
-``tests/validation/test_channel_study.py`` runs it behind ``-m validation``.
+``tests/validation/test_channel_study.py`` runs it behind ``-m validation``. Finished
+runs in ``--out`` are reused: an interrupted study resumes where it stopped.
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -65,23 +65,44 @@ def merged(base: dict, extra: dict) -> dict:
     return out
 
 
-def run_study(out_dir, forces=FORCES, seeds=SEEDS, base=BASE, quiet=True) -> list[dict]:
-    """Run every (force, seed) case; the list of records (summary, profile, wall time)."""
-    import pastex
+def run_name(force: float, seed: int) -> str:
+    """The directory of one run under the study's."""
+    return f"F{force:g}_seed{seed}"
+
+
+def run_study(out_dir, forces=FORCES, seeds=SEEDS, base=BASE, workers: int = 1) -> list[dict]:
+    """Run every (force, seed) case not yet in ``out_dir`` and read them all back.
+
+    Runs already in ``out_dir`` (a finished run directory of the same case)
+    are reused, so an interrupted study resumes; the rest run on ``workers``
+    local processes (:func:`pastex.study.run_missing`).
+
+    Returns
+    -------
+    list of dict
+        Per run: ``force``, ``seed``, ``summary``, the profile columns
+        ``distance``, ``y``, ``velocity``, ``phi`` and ``wall_time_s`` [s] (the
+        run's own, from its summary).
+    """
+    from pastex.study import run_missing
 
     out_dir = Path(out_dir)
+    cases = {run_name(f, s): merged(base, {"seed": s, "drive": {"force": f}})
+             for f in forces for s in seeds}
+    failed = run_missing(cases, out_dir, workers, "channel study")
+    if failed:
+        raise RuntimeError("channel study: runs failed: "
+                           + "; ".join(f"{k}: {v}" for k, v in failed.items()))
     records = []
     for force in forces:
         for seed in seeds:
-            case = merged(base, {"seed": seed, "drive": {"force": force}})
-            run_dir = out_dir / f"F{force:g}_seed{seed}"
-            t0 = time.perf_counter()
-            summary = pastex.run(case, run_dir, overwrite=True, quiet=quiet)
+            run_dir = out_dir / run_name(force, seed)
+            summary = json.loads((run_dir / "summary.json").read_text())
             prof = np.genfromtxt(run_dir / "profiles.csv", delimiter=",", names=True)
             records.append({"force": force, "seed": seed, "summary": summary,
                             "distance": prof["distance_from_wall"], "y": prof["y"],
                             "velocity": prof["velocity_x"], "phi": prof["volume_fraction"],
-                            "wall_time_s": time.perf_counter() - t0})
+                            "wall_time_s": float(summary["wall_time_s"])})
     return records
 
 
@@ -172,11 +193,13 @@ def main(argv=None) -> int:
     parser.add_argument("--out", required=True, help="directory for the runs")
     parser.add_argument("--quick", action="store_true",
                         help="one small, short run per force (checks the script only)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="local worker processes, one run each (default 1)")
     args = parser.parse_args(argv)
     base = merged(BASE, QUICK) if args.quick else BASE
     seeds = SEEDS[:1] if args.quick else SEEDS
     forces = FORCES[:2] if args.quick else FORCES
-    result = analyse(run_study(args.out, forces, seeds, base))
+    result = analyse(run_study(args.out, forces, seeds, base, workers=args.workers))
     print(report(result))
     Path(args.out, "study.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     return 0
