@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -118,7 +119,8 @@ def analyse(records: list[dict]) -> dict:
         unit Delta P] with its standard error and ``band_width_change`` (the
         fitted change over the Delta P range, in d, and over its error),
         ``phi_lower_at_walls`` (every run), ``flow_exponent`` n of
-        Q ~ Delta P^n.
+        Q ~ Delta P^n, ``unsteady_runs`` (each run its summary calls not
+        steady, with why).
     """
     forces = sorted({r["force"] for r in records})
 
@@ -167,7 +169,9 @@ def analyse(records: list[dict]) -> dict:
             "phi_lower_at_walls": bool(all(r["summary"]["wall_volume_fraction"]
                                            < r["summary"]["centre_volume_fraction"]
                                            for r in records)),
-            "flow_exponent": exponent}
+            "flow_exponent": exponent,
+            "unsteady_runs": [f"F{r['force']:g} seed {r['seed']}: {r['summary']['steady_detail']}"
+                              for r in records if not r["summary"]["steady"]]}
 
 
 def report(result: dict) -> str:
@@ -184,8 +188,78 @@ def report(result: dict) -> str:
               f"band width change over the dP range: {result['band_width_change']:.2f} +- "
               f"{result['band_width_change_stderr']:.2f} d",
               f"phi lower at the walls in every run: {result['phi_lower_at_walls']}",
-              f"Q ~ dP^n, n = {result['flow_exponent']:.3f}"]
+              f"Q ~ dP^n, n = {result['flow_exponent']:.3f}",
+              "unsteady runs: " + ("; ".join(result["unsteady_runs"]) or "none")]
     return "\n".join(lines)
+
+
+def plot_study(records: list[dict], result: dict, path) -> Path:
+    """The study in four panels (seed figs. 5.2-5.4): u_x/u_c and phi across the
+    channel (mean over the seeds per force, +- one standard error shaded), Q
+    against Delta P (log-log, with the fitted exponent and the slope-1 line) and
+    the band width against Delta P (every run)."""
+    from pastex.plots import _save, _subplots
+
+    forces = sorted({r["force"] for r in records})
+    colors = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"]
+    fig, axes = _subplots(2, 2, figsize=(10.5, 8.0))
+    (ax_u, ax_phi), (ax_q, ax_b) = axes
+    for f, c in zip(forces, colors * 3):
+        rs = [r for r in records if r["force"] == f]
+        y = rs[0]["y"]
+        dp = result["by_force"][f]["pressure_drop"]
+        for ax, curves in ((ax_u, [r["velocity"] / r["summary"]["centreline_velocity"]
+                                   for r in rs]),
+                           (ax_phi, [r["phi"] for r in rs])):
+            a = np.array(curves)
+            with warnings.catch_warnings():       # bins inside the walls hold no paste
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mean = np.nanmean(a, axis=0)
+                se = (np.nanstd(a, axis=0, ddof=1) / np.sqrt(len(a)) if len(a) > 1
+                      else np.zeros_like(mean))
+            ax.plot(y, mean, color=c, marker=".", ms=3,
+                    label=f"F_app {f:g} (Delta P {dp:.3g}), {len(rs)} runs")
+            ax.fill_between(y, mean - se, mean + se, color=c, alpha=0.25, lw=0)
+        ax_b.plot([r["summary"]["pressure_drop"] for r in rs],
+                  [r["summary"]["band_width"] for r in rs], "o", color=c, alpha=0.8)
+    half = records[0]["summary"]["width"] / 2.0
+    for ax in (ax_u, ax_phi):
+        for yw in (-half, half):
+            ax.axvline(yw, color="0.4", ls="--", lw=0.8)
+        ax.set_xlabel("y [d] (wall faces dashed)")
+    ax_u.set_ylabel("u_x / u_c [-]")
+    ax_u.set_ylim(-0.05, 1.15)
+    ax_u.set_title(f"velocity, scaled: collapse {result['profile_collapse_rms']:.3f}")
+    ax_u.legend(fontsize=7, loc="lower center")
+    ax_phi.set_ylabel("volume fraction [-]")
+    ax_phi.set_ylim(0.4, 0.75)
+    ax_phi.set_title("volume fraction (lower at the walls: "
+                     f"{'every run' if result['phi_lower_at_walls'] else 'not every run'})")
+    bf = result["by_force"]
+    p = np.array([bf[f]["pressure_drop"] for f in forces])
+    q = np.array([bf[f]["solid_flow_rate"] for f in forces])
+    qe = np.array([bf[f]["solid_flow_rate_stderr"] for f in forces])
+    ax_q.errorbar(p, q, yerr=3.0 * np.nan_to_num(qe), fmt="o", color="k", capsize=3,
+                  label="mean +- 3 SE")
+    if np.all(q > 0):
+        pp = np.geomspace(p.min() / 1.2, p.max() * 1.2, 20)
+        ax_q.plot(pp, q[0] * (pp / p[0]), ":", color="0.5", label="Q ~ Delta P")
+        n = result["flow_exponent"]
+        coef = np.polyfit(np.log(p), np.log(q), 1)
+        ax_q.plot(pp, np.exp(np.polyval(coef, np.log(pp))), "-", color="tab:red",
+                  label=f"fit: n = {n:.3f}")
+        ax_q.set_xscale("log")
+        ax_q.set_yscale("log")
+    ax_q.set_xlabel("Delta P = F_app / (W D) [kn/d]")
+    ax_q.set_ylabel("solid flow rate Q [d^2/time]")
+    ax_q.set_title("pressure drop against flow rate (seed fig. 5.2a)")
+    ax_q.legend(fontsize=8)
+    ax_b.set_xlabel("Delta P [kn/d]")
+    ax_b.set_ylabel("sheared band width [d]")
+    ax_b.set_title(f"band width: change over the range {result['band_width_change']:.2f} "
+                   f"+- {result['band_width_change_stderr']:.2f} d")
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
+    return _save(fig, path)
 
 
 def main(argv=None) -> int:
@@ -199,8 +273,10 @@ def main(argv=None) -> int:
     base = merged(BASE, QUICK) if args.quick else BASE
     seeds = SEEDS[:1] if args.quick else SEEDS
     forces = FORCES[:2] if args.quick else FORCES
-    result = analyse(run_study(args.out, forces, seeds, base, workers=args.workers))
+    records = run_study(args.out, forces, seeds, base, workers=args.workers)
+    result = analyse(records)
     print(report(result))
+    print(f"figure: {plot_study(records, result, Path(args.out) / 'channel_study.png')}")
     Path(args.out, "study.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     return 0
 

@@ -29,7 +29,7 @@ def _study():
 def result(tmp_path_factory):
     mod = _study()
     root = Path(os.environ.get("PASTEX_VALIDATION_OUT", tmp_path_factory.mktemp("v")))
-    records = mod.run_study(root / "channel_study")
+    records = mod.run_study(root / "channel_study", workers=2)
     out = mod.analyse(records)
     print(mod.report(out))
     return out
@@ -38,6 +38,7 @@ def result(tmp_path_factory):
 def test_every_run_balances_its_force_and_is_steady(result):
     for entry in result["by_force"].values():
         assert entry["force_balance"] == pytest.approx(1.0, abs=0.1)
+    assert result["unsteady_runs"] == []
 
 
 def test_scaled_velocity_profiles_collapse(result):
