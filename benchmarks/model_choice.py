@@ -74,6 +74,7 @@ from pathlib import Path
 import numpy as np
 
 from pastex.case import derived_case
+from pastex.model_choice import verdict
 
 ROOT = Path(__file__).resolve().parent.parent
 BASE = ROOT / "examples" / "small_die.toml"
@@ -233,8 +234,7 @@ def compare(results: dict, variant: str, against: str) -> dict:
     row["cost_vs_reference"] = float(t / t_ref)
     row["seeds"] = min(len(results[variant]), len(results[against]))
     # judged only with a band (two seeds or more on both sides)
-    row["within_5_percent"] = (bool(all(abs(row[f"{m}_error"]) + row[f"{m}_band"] <= TOLERANCE
-                                        for m in METRICS[:2]))
+    row["within_5_percent"] = (all(verdict(row, m, TOLERANCE) == "within" for m in METRICS[:2])
                                if row["seeds"] > 1 else None)
     return row
 
