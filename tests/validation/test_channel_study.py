@@ -7,27 +7,19 @@ issue 14's "What it must show", first bullet. ``PASTEX_VALIDATION_OUT=DIR``
 keeps the runs.
 """
 
-import importlib.util
 import os
 from pathlib import Path
 
 import pytest
 
+from tests.validation.examples import load_example
+
 pytestmark = pytest.mark.validation
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _study():
-    spec = importlib.util.spec_from_file_location("channel_study",
-                                                  ROOT / "examples" / "channel_study.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
-    mod = _study()
+    mod = load_example("channel_study")
     root = Path(os.environ.get("PASTEX_VALIDATION_OUT", tmp_path_factory.mktemp("v")))
     records = mod.run_study(root / "channel_study", workers=2)
     out = mod.analyse(records)
