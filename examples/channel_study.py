@@ -250,8 +250,14 @@ def plot_study(records: list[dict], result: dict, path) -> Path:
                   label=f"fit: n = {n:.3f}")
         ax_q.set_xscale("log")
         ax_q.set_yscale("log")
+        from matplotlib.ticker import NullFormatter, ScalarFormatter
+        for axis in (ax_q.xaxis, ax_q.yaxis):
+            axis.set_major_formatter(ScalarFormatter())
+            axis.set_minor_formatter(NullFormatter())
+        ax_q.set_xticks(p)
+        ax_q.set_yticks(q)
     ax_q.set_xlabel("Delta P = F_app / (W D) [kn/d]")
-    ax_q.set_ylabel("solid flow rate Q [d^2/time]")
+    ax_q.set_ylabel("solid flow rate Q [d^3/time]")
     ax_q.set_title("pressure drop against flow rate (seed fig. 5.2a)")
     ax_q.legend(fontsize=8)
     ax_b.set_xlabel("Delta P [kn/d]")
