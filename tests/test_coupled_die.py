@@ -74,11 +74,18 @@ FORCE_CASE = derived_case(EXAMPLE, seed=4, drive={"kind": "force", "force": 1.0}
                           coupling={"permeability_scale": 100.0})
 
 
-def test_force_drive_brings_fluid_with_the_inserted_paste(tmp_path):
-    case = tmp_path / "force.toml"
+@pytest.fixture(scope="module")
+def force_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("force")
+    case = tmp / "force.toml"
     case.write_text(FORCE_CASE)
-    out = tmp_path / "out"
+    out = tmp / "out"
     assert main(["run", str(case), "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_force_drive_brings_fluid_with_the_inserted_paste(force_run):
+    out = force_run
     s = json.loads((out / "summary.json").read_text())
     rows = list(csv.DictReader(open(out / "coupling.csv")))
     assert max(abs(float(r["balance_error_relative"])) for r in rows) < 1e-6
@@ -87,6 +94,31 @@ def test_force_drive_brings_fluid_with_the_inserted_paste(tmp_path):
     # fluid enters with the inserted paste at the fill fraction's composition
     solid_in = sum(float(r["solid_in"]) for r in rows)
     assert s["fluid_injected_total"] == pytest.approx(solid_in * (1 - 0.58) / 0.58, rel=1e-9)
+
+
+def test_a_coupled_force_drive_is_warned_about():
+    import tomllib
+
+    from pastex.api import advise
+
+    warned = [w for w in advise(tomllib.loads(FORCE_CASE))["warnings"]
+              if w.startswith("coupled force drive")]
+    assert len(warned) == 1 and "drive.kind = 'ram'" in warned[0]
+    assert not [w for w in advise(tomllib.loads(CASE))["warnings"]
+                if w.startswith("coupled force drive")]
+
+
+@pytest.mark.xfail(strict=True, reason="known: a refill puts paste and its liquid into "
+                   "pores already full, and the excess leaves in one coupling interval "
+                   "(docs/coupling.md, 'Force drive and the refill')")
+def test_a_refill_does_not_kick_the_pore_pressure(force_run):
+    # the pore pressure at the coupling steps that take in a refill stays within
+    # 10x the largest of the steps without one (today 300-1700 against ~0.7)
+    rows = list(csv.DictReader(open(force_run / "coupling.csv")))
+    refill = np.array([float(r["fluid_injected"]) > 0 for r in rows])
+    p_max = np.array([float(r["pore_pressure_max"]) for r in rows])
+    assert refill.any() and (~refill).any()
+    assert p_max[refill].max() < 10.0 * np.abs(p_max[~refill]).max()
 
 
 def test_summary_reports_the_migration_number(coupled):

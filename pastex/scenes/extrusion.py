@@ -386,6 +386,15 @@ def advise(case: ExtrusionCase) -> dict:
                             f"phi = {phi:.2f}; "
                             "docs/coupling.md): use coupling.scheme = 'implicit' or a shorter "
                             "interval")
+        if case.drive.kind == "force":
+            # each refill of the insertion box puts paste and the paste's liquid
+            # into pores already full of liquid: the excess leaves within one
+            # coupling interval (pore pressure 300-1700 at each refill against
+            # ~1 between them on the coupled test die; Case A runs lost particles)
+            warnings.append("coupled force drive: each refill of the insertion box kicks the "
+                            "pore pressure (its paste and liquid go into pores already full; "
+                            "docs/coupling.md, 'Force drive and the refill'), so the "
+                            "coupled results are not trustworthy; use drive.kind = 'ram'")
         if cpl.scheme == "implicit" and limit < 1.0 and cpl.unfelt_filter == 0:
             # the long small-k billet: noise in the modes the drag cannot
             # transmit grew 40-fold and the run lost atoms without the filter
