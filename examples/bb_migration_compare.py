@@ -89,10 +89,13 @@ def table(doc: dict) -> str:
         cells = []
         for n, m in cols:
             q = doc[n][f"fit{m}"]["parameters"][p]
-            value = q["value"]
-            if q["se"] > 0 and abs(value) < 1e-6 * q["se"]:
+            value, se = q["value"], q["se"]
+            if se is None:                  # the fit could not estimate it (bb fit says why)
+                cells.append(f"{value:.3g} (no SE)")
+                continue
+            if se > 0 and abs(value) < 1e-6 * se:
                 value = 0.0                 # at its bound (the fit keeps it >= 0)
-            cells.append(f"{value:.3g}" if q["se"] == 0 else f"{value:.3g} +- {q['se']:.2g}")
+            cells.append(f"{value:.3g}" if se == 0 else f"{value:.3g} +- {se:.2g}")
         lines.append(f"| {p} | " + " | ".join(cells) + " |")
     lines.append("| scatter (rms ln P) | " + " | ".join(
         f"{doc[n][f'fit{m}']['relative_noise']:.3f}" for n, m in cols) + " |")
