@@ -118,9 +118,9 @@ def analyse(records: list[dict]) -> dict:
         wall time), ``profile_collapse_rms`` [-], ``band_width_slope`` [d per
         unit Delta P] with its standard error and ``band_width_change`` (the
         fitted change over the Delta P range, in d, and over its error),
-        ``phi_lower_at_walls`` (every run), ``flow_exponent`` n of
-        Q ~ Delta P^n, ``unsteady_runs`` (each run its summary calls not
-        steady, with why).
+        ``phi_lower_at_walls`` (every run), ``flow_exponent`` n and
+        ``flow_prefactor`` of the fit Q = prefactor Delta P^n, and
+        ``unsteady_runs`` (each run its summary calls not steady, with why).
     """
     forces = sorted({r["force"] for r in records})
 
@@ -161,15 +161,16 @@ def analyse(records: list[dict]) -> dict:
     q = np.array([by_force[f]["solid_flow_rate"] for f in forces])
     p = np.array([by_force[f]["pressure_drop"] for f in forces])
     good = q > 0
-    exponent = (float(np.polyfit(np.log(p[good]), np.log(q[good]), 1)[0]) if good.sum() > 1
-                else math.nan)
+    exponent, log_prefactor = math.nan, math.nan
+    if good.sum() > 1:
+        exponent, log_prefactor = map(float, np.polyfit(np.log(p[good]), np.log(q[good]), 1))
     return {"by_force": by_force, "profile_collapse_rms": collapse,
             "band_width_slope": slope, "band_width_slope_stderr": slope_err,
             "band_width_change": change, "band_width_change_stderr": change_err,
             "phi_lower_at_walls": bool(all(r["summary"]["wall_volume_fraction"]
                                            < r["summary"]["centre_volume_fraction"]
                                            for r in records)),
-            "flow_exponent": exponent,
+            "flow_exponent": exponent, "flow_prefactor": math.exp(log_prefactor),
             "unsteady_runs": [f"F{r['force']:g} seed {r['seed']}: {r['summary']['steady_detail']}"
                               for r in records if not r["summary"]["steady"]]}
 
@@ -221,7 +222,8 @@ def plot_study(records: list[dict], result: dict, path) -> Path:
                     label=f"F_app {f:g} (Delta P {dp:.3g}), {len(rs)} runs")
             ax.fill_between(y, mean - se, mean + se, color=c, alpha=0.25, lw=0)
         ax_b.plot([r["summary"]["pressure_drop"] for r in rs],
-                  [r["summary"]["band_width"] for r in rs], "o", color=c, alpha=0.8)
+                  [r["summary"]["band_width"] for r in rs], "o", color=c, alpha=0.8,
+                  label=f"F_app {f:g}, one point a run")
     half = records[0]["summary"]["width"] / 2.0
     for ax in (ax_u, ax_phi):
         for yw in (-half, half):
@@ -245,8 +247,7 @@ def plot_study(records: list[dict], result: dict, path) -> Path:
         pp = np.geomspace(p.min() / 1.2, p.max() * 1.2, 20)
         ax_q.plot(pp, q[0] * (pp / p[0]), ":", color="0.5", label="Q ~ Delta P")
         n = result["flow_exponent"]
-        coef = np.polyfit(np.log(p), np.log(q), 1)
-        ax_q.plot(pp, np.exp(np.polyval(coef, np.log(pp))), "-", color="tab:red",
+        ax_q.plot(pp, result["flow_prefactor"] * pp ** n, "-", color="tab:red",
                   label=f"fit: n = {n:.3f}")
         ax_q.set_xscale("log")
         ax_q.set_yscale("log")
@@ -262,6 +263,7 @@ def plot_study(records: list[dict], result: dict, path) -> Path:
     ax_q.legend(fontsize=8)
     ax_b.set_xlabel("Delta P [kn/d]")
     ax_b.set_ylabel("sheared band width [d]")
+    ax_b.legend(fontsize=7)
     ax_b.set_title(f"band width: change over the range {result['band_width_change']:.2f} "
                    f"+- {result['band_width_change_stderr']:.2f} d")
     fig.tight_layout(rect=(0, 0.02, 1, 1))
