@@ -84,41 +84,60 @@ def force_run(tmp_path_factory):
     return out
 
 
-def test_force_drive_brings_fluid_with_the_inserted_paste(force_run):
+def test_force_drive_feeds_paste_with_its_liquid_through_the_feed_face(force_run):
     out = force_run
     s = json.loads((out / "summary.json").read_text())
     rows = list(csv.DictReader(open(out / "coupling.csv")))
     assert max(abs(float(r["balance_error_relative"])) for r in rows) < 1e-6
     inserted = sum(int(r["inserted"]) for r in csv.DictReader(open(out / "timeseries.csv")))
     assert inserted > 0
-    # fluid enters with the inserted paste at the fill fraction's composition
-    solid_in = sum(float(r["solid_in"]) for r in rows)
-    assert s["fluid_injected_total"] == pytest.approx(solid_in * (1 - 0.58) / 0.58, rel=1e-9)
+    # the feed face: the first cell face a kernel half-width past the insertion
+    # box (a refill's paste lies wholly behind it); 2 d cells on this die
+    box_end, b = s["insertion_box"][1], 0.5 * s["kernel_width"]
+    assert box_end + b <= s["feed_face_x"] < box_end + b + 2.0
+    # the paste crossing it brings its liquid at its composition there: as
+    # dense as the fill (0.58) or denser, below random close packing (0.647)
+    fed = s["solid_fed_total"]
+    assert fed == pytest.approx(sum(float(r["solid_in"]) for r in rows), rel=1e-9)
+    phi_in = fed / (fed + s["fluid_injected_total"])
+    assert 0.57 < phi_in < 0.647
+    # volumes: initial + fed = remaining + extruded, solid to round-off and
+    # fluid to the solver's tolerance
+    assert s["solid_initial"] + fed == pytest.approx(
+        s["solid_remaining"] + s["extruded_solid"], rel=1e-9)
+    assert abs(s["fluid_initial"] + s["fluid_injected_total"] - s["fluid_remaining"]
+               - s["extruded_fluid"]) < 1e-8 * s["fluid_initial"]
 
 
-def test_a_coupled_force_drive_is_warned_about():
+def test_a_coupled_force_drive_is_not_warned_about():
     import tomllib
 
     from pastex.api import advise
 
-    warned = [w for w in advise(tomllib.loads(FORCE_CASE))["warnings"]
-              if w.startswith("coupled force drive")]
-    assert len(warned) == 1 and "drive.kind = 'ram'" in warned[0]
-    assert not [w for w in advise(tomllib.loads(CASE))["warnings"]
-                if w.startswith("coupled force drive")]
+    assert not [w for w in advise(tomllib.loads(FORCE_CASE))["warnings"]
+                if "force drive" in w]
 
 
-@pytest.mark.xfail(strict=True, reason="known: a refill puts paste and its liquid into "
-                   "pores already full, and the excess leaves in one coupling interval "
-                   "(docs/coupling.md, 'Force drive and the refill')")
 def test_a_refill_does_not_kick_the_pore_pressure(force_run):
-    # the pore pressure at the coupling steps that take in a refill stays within
-    # 10x the largest of the steps without one (today 300-1700 against ~0.7)
+    # the coupling steps that follow a refill (the first after each interval
+    # with inserted paste) see a pore pressure within 10x the largest of the
+    # other steps (it was 330-1660 against ~0.7 when a refill put its paste
+    # and liquid into full pores: docs/coupling.md, "Force drive: the feed face")
     rows = list(csv.DictReader(open(force_run / "coupling.csv")))
-    refill = np.array([float(r["fluid_injected"]) > 0 for r in rows])
-    p_max = np.array([float(r["pore_pressure_max"]) for r in rows])
-    assert refill.any() and (~refill).any()
-    assert p_max[refill].max() < 10.0 * np.abs(p_max[~refill]).max()
+    t = np.array([float(r["time"]) for r in rows])
+    p = np.array([float(r["pore_pressure_max"]) for r in rows])
+    refilled = [float(r["time"]) for r in csv.DictReader(open(force_run / "timeseries.csv"))
+                if int(r["inserted"]) > 0]
+    after = np.searchsorted(t, np.array(refilled) + 1e-9)
+    after = after[after < len(t)]
+    refill = np.zeros(len(t), bool)
+    refill[after] = True
+    assert refill.sum() >= 8 and (~refill).any()
+    assert p[refill].max() < 10.0 * np.abs(p[~refill]).max()
+    # and no solid appears in the domain at a refill: the step after one takes
+    # in no more solid than the steps around it
+    solid_in = np.array([float(r["solid_in"]) for r in rows])
+    assert solid_in[refill].max() < 3.0 * np.percentile(solid_in, 99)
 
 
 def test_summary_reports_the_migration_number(coupled):

@@ -82,6 +82,31 @@ def test_inactive_cells_hand_their_share_to_active_ones(die):
     assert w.matrix.toarray()[~active].sum() == 0.0
 
 
+def test_an_open_feed_zone_holds_none_of_its_paste_in_the_domain(die):
+    # the force drive's feed: inactive cells behind x = 6 are open, the walls
+    # beside them too, so a particle's share in the domain is the hat's CDF
+    # across the face wherever it is in y (also against a side wall, whose
+    # ghost must not hand a sliver's worth of volume to the first active cell)
+    g, km = die
+    face = 6.0
+    active = km.centers[:, 0] > face
+    h0 = 0.5 * g.barrel_width
+    y = np.array([0.0, 3.3, h0 - 0.5, -h0 + 0.2, h0 - 0.05])
+    for x in np.linspace(face - 1.5, face + 1.5, 31):
+        pts = np.column_stack([np.full(len(y), x), y])
+        for native in (True, False):
+            w = km.weights(pts, active=active, inactive="open", native=native)
+            assert np.allclose(w.share_in_domain(), hat_cdf((x - face) / km.half_width),
+                               atol=1e-12)
+            assert w.matrix.toarray()[~active].sum() == 0.0 and not w.unmapped.any()
+    # the die exit stays open and the other walls hold: a particle at the
+    # barrel's side wall well in front of the face keeps all its volume
+    w = km.weights(np.array([[12.0, h0 - 0.2]]), active=active, inactive="open")
+    assert w.share_in_domain()[0] == pytest.approx(1.0, abs=1e-12)
+    with pytest.raises(ValueError, match="inactive"):
+        km.weights(pts, active=active, inactive="ghost")
+
+
 def test_kernel_narrower_than_particles_is_refused():
     km = KernelMap(rectangle_mesh(10.0, 6.0, 10, 6), 1.0)
     with pytest.raises(InputError, match="kernel_width"):

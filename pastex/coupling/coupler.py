@@ -21,11 +21,11 @@ One coupling step, every ``interval`` = N DEM steps (interval T = N dt), in orde
    solid velocity ``u_s = W1 (V_i dx_i / T) / V_s1`` from the displacements;
 4. **source** per cell, the discrete fluid balance of the interval::
 
-       s V T = (V_s1 - V_s0) - (V_a1 - V_a0) + (fluid brought in by inserted
-               paste) - T * sum_faces (1 - phi) u_s . n A
+       s V T = (V_s1 - V_s0) - (V_a1 - V_a0) - T * sum_faces (1 - phi) u_s . n A
 
-   (the last term the fluid carried with the solid); the Darcy outflow
-   equals it, so in - out - change of pore volume closes as an identity;
+   (the last term the fluid carried with the solid, also in through a feed
+   face with the paste that crosses it); the Darcy outflow equals it, so
+   in - out - change of pore volume closes as an identity;
 5. **solve** ``S dp/dt - div(k/mu grad p) = s`` for p* (k from phi); the
    ``implicit`` scheme then corrects the applied pressure,
    ``p = p_old + dp`` with ``div((k/mu + M) grad dp) = residual of p_old``,
@@ -40,6 +40,13 @@ One coupling step, every ``interval`` = N DEM steps (interval T = N dt), in orde
 
 Between coupling steps the scene may insert or remove particles; it then
 calls :meth:`PoreCoupler.refresh` so that every particle carries its force.
+
+A feed (the force drive's insertion box) is a fixed face with an inactive,
+*open* zone behind it: paste inserted there has not entered the pressure
+domain, and enters with its liquid as it crosses the face; the pore force
+on the face acts back on the paste behind it. Paste inserted inside the
+domain would meet pores already full of liquid (docs/coupling.md, "Force
+drive: the feed face").
 """
 
 from __future__ import annotations
@@ -186,11 +193,21 @@ class MovingBoundary:
         p = 0 on the face (else impermeable).
     area : float
         Face area [d^2] (for the pore force on it).
+    feed : bool
+        A feed face, fixed on a mesh node line: the cells behind it are a
+        feed zone, open to the kernel (paste there is outside the domain and
+        enters as it crosses the face, bringing its liquid at the
+        composition of the paste at the face: no Darcy flux, the liquid
+        moves with the solid), and the pore force on the face is put back
+        on the paste behind it (spread by each particle's share outside).
     """
 
-    def __init__(self, axis, side, position, drained=False, area=1.0):
+    def __init__(self, axis, side, position, drained=False, area=1.0, feed=False):
         self.axis, self.side = int(axis), int(side)
         self.position, self.drained, self.area = position, bool(drained), float(area)
+        self.feed = bool(feed)
+        if self.feed and self.drained:
+            raise ValueError("a feed face is impermeable (its liquid enters with the paste)")
 
     def condition(self):
         return FixedPressure(0.0) if self.drained else NoFlux()
@@ -259,8 +276,6 @@ class PoreCoupler:
         LAMMPS group of the particles that feel the pore pressure.
     types : tuple of int
         Their atom types.
-    inserted_fraction : float
-        Volume fraction of inserted paste (fluid enters with it).
     damping_time : float, optional
         Velocity relaxation time of a background drag on the particles
         [time] (the implicit scheme's response).
@@ -277,7 +292,7 @@ class PoreCoupler:
     def __init__(self, engine, mesh, settings, *, viscosity, density, dt, depth,
                  kernel_width, sauter, boundaries, open_boundaries=(), open_region=None,
                  periodic_x=False, moving=None, group="pastex_paste", types=(1, 2),
-                 inserted_fraction=None, damping_time=None, passive=False):
+                 damping_time=None, passive=False):
         self.engine = engine
         self.passive = bool(passive)
         #: pore pressure and drag on (False for a passive tracker)
@@ -293,7 +308,7 @@ class PoreCoupler:
         self.types = tuple(types)
         self.moving = moving
         self.open_boundaries = tuple(open_boundaries)
-        self.inserted_fraction = inserted_fraction
+        self.feed = moving is not None and moving.feed
         #: velocity relaxation time of a background drag on the particles [time]
         self.damping_time = damping_time
         self._open_region = open_region
@@ -333,7 +348,10 @@ class PoreCoupler:
         #: mapped solid and available volume per cell at the first coupling step [d^3]
         self.initial = None
         self.totals = {"fluid_out": 0.0, "fluid_injected": 0.0, "cavitated": 0.0,
-                       "solid_out": 0.0, "gas_out": 0.0, "seepage_fallback_inflow": 0.0}
+                       "solid_out": 0.0, "solid_in": 0.0, "gas_out": 0.0,
+                       "seepage_fallback_inflow": 0.0}
+        #: the feed face's pore force put back on the paste behind it [force]
+        self._feed_force = 0.0
         #: per open boundary, solid and fluid volume that left through it [d^3]
         self.extruded = {name: {"solid": 0.0, "fluid": 0.0, "gas": 0.0}
                          for name in self.open_boundaries}
@@ -394,7 +412,7 @@ class PoreCoupler:
         self._open_members = {n: np.isin(self._open_faces, s.boundary_faces[n])
                               for n in self.open_boundaries}
         m = self.map
-        self._coverage_inside = self._inside_coverage() if len(open_faces) else None
+        self._coverage_inside = self._inside_coverage() if len(open_faces) or self.feed else None
         # neighbour of each cell one cell further along the push of the moving boundary
         if self.moving is not None:
             i = np.stack([m.cell_ix, m.cell_iy], axis=1)
@@ -420,8 +438,17 @@ class PoreCoupler:
         px = lo[:, 0, None] + (hi - lo)[:, 0, None] * fx.ravel()[None, :]
         py = lo[:, 1, None] + (hi - lo)[:, 1, None] * fy.ravel()[None, :]
         vol = np.repeat(m.cell_volumes / per_axis ** 2, per_axis ** 2)
-        w = m.weights(np.column_stack([px.ravel(), py.ravel()]))
+        if self.feed:
+            # the feed zone behind its (fixed) face is open too
+            active = self._active(float(self.moving.position()))
+            w = self._weights(np.column_stack([px.ravel(), py.ravel()]), active)
+        else:
+            w = m.weights(np.column_stack([px.ravel(), py.ravel()]))
         return w.spread(vol) / m.cell_volumes
+
+    def _weights(self, positions, active):
+        """Kernel weights with the inactive cells as wall (ram) or open (feed zone)."""
+        return self.map.weights(positions, active, inactive="open" if self.feed else "wall")
 
     def _ram_distance(self, solver, position):
         """The ram condition at the real face, not at the mesh face next to it."""
@@ -481,7 +508,7 @@ class PoreCoupler:
         if self.passive:
             return
         a = self._particles()
-        weights = self.map.weights(a["x"], self.solver.active)
+        weights = self._weights(a["x"], self.solver.active)
         self._set_forces(a, weights)
 
     def inserted(self, ids) -> None:
@@ -509,9 +536,19 @@ class PoreCoupler:
         self.engine.set_external_force(FIX_ID, None, None)
 
     def _set_forces(self, a, weights):
-        """F_i = -V_i sum_c w_ic grad p_c / phi_c into the fix external array; returns F (N, 2)."""
+        """F_i = -V_i sum_c w_ic grad p_c / phi_c into the fix external array; returns F (N, 2).
+
+        With a feed, the pore force on the feed face acts back on the paste
+        behind it, spread by each particle's volume outside the domain.
+        """
         force = weights.gather(self._grad_over_phi)
         force *= -a["volume"][:, None]
+        if self.feed and self._feed_force:
+            m = self.moving
+            behind = m.side * (a["x"][:, m.axis] - float(m.position())) < self.map.half_width
+            out = np.where(behind, a["volume"] * (1.0 - weights.share_in_domain()), 0.0)
+            if out.sum() > 0:
+                force[:, m.axis] -= m.side * self._feed_force * out / out.sum()
         self.engine.set_external_force(FIX_ID, a["id"], force)
         return force
 
@@ -530,13 +567,16 @@ class PoreCoupler:
         self.solver.set_active(active, ram=ram)
         if self.moving is not None:
             self._ram_distance(self.solver, position)
-        w1 = self.map.weights(a["x"], active)
+        w1 = self._weights(a["x"], active)
         vs1 = w1.spread(a["volume"])
         avail1 = self._available(position, active)
         phi = _ratio(vs1, avail1, active & (avail1 > 0))
         self._phi = phi
+        # each particle's share on the domain's cells (a feed's paste enters
+        # the domain as this grows)
+        share1 = w1.share_in_domain() if self.feed else None
         prev, self._prev = self._prev, (a["id"].copy(), a["x"].copy(), a["volume"].copy(),
-                                        position)
+                                        position, share1)
         inserted = self._inserted
         self._inserted = set()
         g1 = self._gas_cells(w1, a["id"])
@@ -550,38 +590,40 @@ class PoreCoupler:
             if not self.passive:
                 self._set_forces(a, w1)
             return None
-        ids0, x0, vol0, pos0 = prev
+        ids0, x0, vol0, pos0 = prev[:4]
+        share0 = prev[4] if len(prev) > 4 else None
         T = self.interval * self.dt
         if self._last_active is not None and np.array_equal(active, self._last_active):
             vs0 = self._last_vs            # same cells: the last step's mapping holds
             g0 = self._last_gas
         else:
-            w0 = self.map.weights(x0, active)
+            w0 = self._weights(x0, active)
             vs0 = w0.spread(vol0)
             g0 = self._gas_cells(w0, ids0)
         self._last_active, self._last_vs = active, vs1
         avail0 = self._available(pos0, active, now=position)
         # displacements of the particles present at both ends
+        if self.feed and share0 is None:      # (a checkpoint of an older pastex)
+            share0 = self._weights(x0, active).share_in_domain()
         if np.array_equal(ids0, a["id"]):        # no particle came or went
             found = np.ones(len(ids0), bool)
             dx = a["x"][:, :2] - x0[:, :2]
+            share_before = share0
         else:
             order = np.argsort(ids0)
             loc = np.clip(np.searchsorted(ids0[order], a["id"]), 0, max(len(ids0) - 1, 0))
             found = (ids0[order][loc] == a["id"]) if len(ids0) else np.zeros(len(a["id"]), bool)
             dx = np.zeros((len(a["id"]), 2))
             dx[found] = a["x"][found, :2] - x0[order][loc[found], :2]
+            if self.feed:
+                share_before = np.zeros(len(a["id"]))
+                share_before[found] = share0[order][loc[found]]
         if self.map.periodic_x:
             period = self.map.x_nodes[-1] - self.map.x_nodes[0]
             dx[:, 0] -= period * np.round(dx[:, 0] / period)
         momentum = w1.spread(a["volume"][:, None] * dx / T)
         u_s = _ratio(momentum, vs1[:, None], vs1[:, None] > 0)
-        # fluid brought in by inserted paste, at its composition
-        injected = np.zeros(self.map.n_cells)
         new = ~found & np.isin(a["id"], list(inserted)) if inserted else np.zeros(len(a["id"]), bool)
-        if new.any() and self.inserted_fraction:
-            phi_in = self.inserted_fraction
-            injected = w1.spread(np.where(new, a["volume"], 0.0)) * (1.0 - phi_in) / phi_in
         # liquid moves with the solid where no gas fills the pores; through an
         # open boundary at the composition of the paste inside it
         gas_share = _ratio(g1, avail1, active & (avail1 > 0))
@@ -593,18 +635,29 @@ class PoreCoupler:
             vs_in, g_in = w1.spread(own).T
             cover = self._coverage_inside * avail1
             leaving = _ratio(vs_in + g_in, cover, active & (cover > 0))
-        adv_cell, adv_by_open = self._advective(occupied, u_s, active, leaving)
+        adv_cell, adv_by_open, feed_out = self._advective(occupied, u_s, active, leaving)
         adv_out = sum(adv_by_open.values())
+        # liquid that entered with the fed paste (through the feed face)
+        injected = -feed_out * T
+        if self.feed:
+            # solid fed: the growth of the domain share of the particles at
+            # the feed face (new ones had none); a particle moves far less
+            # than a kernel width in one interval
+            reach = 2.0 * self.map.kernel_width + 1.0
+            near = self.moving.side * (a["x"][:, self.moving.axis] - position) < reach
+            solid_in = float((a["volume"] * (share1 - share_before))[near].sum())
+        else:
+            # paste inserted inside the domain (all its share at once)
+            solid_in = (float(np.where(new, a["volume"], 0.0) @ w1.share_in_domain())
+                        if new.any() else 0.0)
         # solid that crossed the open boundaries (kernel share carried out)
-        solid_in = (float(np.where(new, a["volume"], 0.0) @ w1.share_in_domain())
-                    if new.any() else 0.0)
         solid_out = float(vs0.sum()) + solid_in - float(vs1.sum())
         gas_out = float(g0.sum()) - float(g1.sum())       # gas carried out with the solid
         # discrete liquid balance of the interval, per unit cell volume and
         # time: the liquid-filled pore volume (pores less the gas the
         # particles carry) changes by what leaves
         cell_vol = self.map.cell_volumes
-        expelled = (vs1 - vs0) + (g1 - g0) - (avail1 - avail0) + injected
+        expelled = (vs1 - vs0) + (g1 - g0) - (avail1 - avail0)
         source = np.where(active, (expelled / T - adv_cell) / cell_vol, 0.0)
         phi_k = np.clip(np.where(active, phi, 0.5), *_PHI_RANGE)
         names = list(self.boundaries) + (["ram"] if self.moving is not None else [])
@@ -633,10 +686,11 @@ class PoreCoupler:
         pore0 = float((avail0 - vs0)[active].sum())
         out_total = darcy_out + adv_out * T
         # pores = liquid + gas: the gas made and the gas carried out enter too
-        error = (pore1 - pore0) + out_total + gas_out - float(injected.sum()) - cav
+        error = (pore1 - pore0) + out_total + gas_out - injected - cav
         self.cumulative_error += error
         self.totals["fluid_out"] += out_total
-        self.totals["fluid_injected"] += float(injected.sum())
+        self.totals["fluid_injected"] += injected
+        self.totals["solid_in"] = self.totals.get("solid_in", 0.0) + solid_in
         self.totals["cavitated"] += cav
         self.totals["solid_out"] += solid_out
         if len(self.open_boundaries) == 1:
@@ -649,7 +703,7 @@ class PoreCoupler:
                "solid_volume": float(vs1.sum()), "pore_volume": pore1,
                "solid_out": solid_out, "solid_in": solid_in,
                "fluid_out": out_total, "fluid_out_darcy": darcy_out,
-               "fluid_out_advected": adv_out * T, "fluid_injected": float(injected.sum()),
+               "fluid_out_advected": adv_out * T, "fluid_injected": injected,
                "cavitated_volume": cav, "gas_out": gas_out, "seepage_fallback_inflow": fallback,
                "gas_volume": float(self._last_gas.sum()),
                "balance_error": error, "balance_error_relative": error / max(pore1, 1e-300),
@@ -742,6 +796,8 @@ class PoreCoupler:
         applied = np.where(active, applied, 0.0)
         self._applied = applied
         self.solver.set_pressure(applied)
+        if self.feed:
+            self._feed_force = self.ram_pore_force()
         grad = self.solver.gradient()
         # F_i = -V_i sum_c w_ic grad p_c / phi_c with phi_c = V_s / V_cell (the
         # whole cell, also where a ram or piston covers part of it): the
@@ -755,10 +811,11 @@ class PoreCoupler:
         return applied, made, darcy_out, flows, solve_time, force
 
     def _advective(self, phi, u_s, active, phi_open=None):
-        """Fluid carried with the solid: per cell net outflow, and out per open boundary [d^3/time].
+        """Fluid carried with the solid [d^3/time]: per cell net outflow, out per open boundary
+        and out through the feed face (negative: in).
 
         ``phi`` is the occupied (solid + gas) share of each cell; through the
-        open faces ``phi_open`` (default ``phi``).
+        open faces and the feed face ``phi_open`` (default ``phi``).
         """
         flux_density = (1.0 - phi)[:, None] * u_s          # (n_cells, 2)
         open_density = flux_density if phi_open is None else (1.0 - phi_open)[:, None] * u_s
@@ -778,7 +835,15 @@ class PoreCoupler:
         out += np.bincount(c1[of], q_open, n)
         by_name = {name: float(q_open[member[on]].sum())
                    for name, member in self._open_members.items()}
-        return out, by_name
+        feed_out = 0.0
+        if self.feed and len(self.solver._ram_faces):
+            # with the paste through the feed face, at its composition there
+            rf, rc = self.solver._ram_faces, self.solver._ram_cell
+            q_feed = np.einsum("ij,ij->i", open_density[rc], self._normals[rf]) * \
+                self.solver._ram_sign * self._areas[rf] * self.depth
+            out += np.bincount(rc, q_feed, n)
+            feed_out = float(q_feed.sum())
+        return out, by_name, feed_out
 
     def _solve(self, phi_k, source, T, gas):
         """p* with suction capped at the cavitation pressure; the gas made per cell.
@@ -1024,6 +1089,8 @@ class PoreCoupler:
                 "gas_volume_final": float(self._last_gas.sum()) if self._last_gas is not None
                 else 0.0,
                 "solid_out_total": self.totals["solid_out"],
+                **({"solid_fed_total": self.totals.get("solid_in", 0.0),
+                    "feed_face_x": float(self.moving.position())} if self.feed else {}),
                 **extruded,
                 "pressure_solver_time_s": float(sum(r["solver_time_s"] for r in rows)),
                 "pressure_solver_iterations": int(sum(r["solver_iterations"] for r in rows))}

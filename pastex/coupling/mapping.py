@@ -31,6 +31,8 @@ that falls on a ghost is handled by what lies there:
   stays in the domain (solid volume cannot leave through a wall);
 * an open boundary (the die exit): the mass has left the domain, which is how
   solid leaves through the outlet continuously while the particle crosses it;
+  inactive cells can be open too (a feed zone: the paste behind a feed face
+  has not entered the domain yet, and enters as it crosses the face);
 * a periodic direction: the kernel wraps around.
 
 So for each particle ``sum_c w_ic = 1 - (share beyond open boundaries)``,
@@ -193,13 +195,22 @@ class KernelMap:
             kinds[is_open] = _OPEN
             ext[ghost] = kinds
         self._slots = ext
+        # the real cell nearest each wall ghost (its centre clamped into the
+        # grid; -1 where there is none, as in the corner of an L-shaped
+        # domain): a wall ghost beside an open inactive cell is open too
+        xc = np.clip(0.5 * (self._ex[1:] + self._ex[:-1]), self.x_nodes[0], self.x_nodes[-1])
+        yc = np.clip(0.5 * (self._ey[1:] + self._ey[:-1]), self.y_nodes[0], self.y_nodes[-1])
+        jx = np.clip(np.searchsorted(self.x_nodes, xc) - 1, 0, len(self.x_nodes) - 2)
+        jy = np.clip(np.searchsorted(self.y_nodes, yc) - 1, 0, len(self.y_nodes) - 2)
+        nearest = table[jx[:, None], jy[None, :]]
+        self._wall_nearest = np.where(ext == _WALL, nearest, -1)
         self._slot_cache = None
         #: entries per particle along x and y: the most intervals a support
         #: of 2 b can touch (the compiled kernel writes this many per particle)
         self._m = (_max_touched(self._ex, self.half_width), _max_touched(self._ey, self.half_width))
 
     # ------------------------------------------------------------------
-    def weights(self, positions, active=None, native=True):
+    def weights(self, positions, active=None, native=True, inactive="wall"):
         """Weight matrix W (n_cells, N) of particles at ``positions``.
 
         Parameters
@@ -207,7 +218,11 @@ class KernelMap:
         positions : (N, >=2) array
             Particle centres [length] (z ignored).
         active : bool array (n_cells,), optional
-            Cells that hold paste; inactive cells count as impermeable wall.
+            Cells that hold paste.
+        inactive : {"wall", "open"}
+            What the inactive cells are: impermeable wall (behind a ram: the
+            kernel mass there stays in the domain) or open (a feed zone: the
+            mass there, and on the walls beside it, is outside the domain).
 
         Returns
         -------
@@ -216,6 +231,9 @@ class KernelMap:
             Use the compiled kernel of the pastex plugin (the NumPy one, the
             reference, otherwise).
         """
+        if inactive not in ("wall", "open"):
+            raise ValueError(f"inactive must be 'wall' or 'open', got {inactive!r}")
+        slots = self._slots_for(active, inactive)
         pos = np.asarray(positions, float)
         n = len(pos)
         x = pos[:, 0]
@@ -224,13 +242,13 @@ class KernelMap:
             x = x0 + np.mod(x - x0, period)
         if native and n:
             return self._weights_native(np.ascontiguousarray(x),
-                                        np.ascontiguousarray(pos[:, 1]), active)
+                                        np.ascontiguousarray(pos[:, 1]), slots)
         fx, wx = _axis_weights(x, self._ex, self.half_width)
         fy, wy = _axis_weights(pos[:, 1], self._ey, self.half_width)
         mx, my = wx.shape[1], wy.shape[1]
         ix = np.minimum(fx[:, None] + np.arange(mx), len(self._ex) - 2)
         iy = np.minimum(fy[:, None] + np.arange(my), len(self._ey) - 2)
-        slot = self._slots_for(active)[ix[:, :, None], iy[:, None, :]].reshape(n, -1)
+        slot = slots[ix[:, :, None], iy[:, None, :]].reshape(n, -1)
         w = (wx[:, :, None] * wy[:, None, :]).reshape(n, -1)
         keep = slot >= 0
         w_kept = np.where(keep, w, 0.0)
@@ -249,7 +267,7 @@ class KernelMap:
                                shape=(self.n_cells, n))
         return ParticleWeights(matrix, unmapped=(w_keep <= 0) & (w_stay > _LOST))
 
-    def _weights_native(self, x, y, active):
+    def _weights_native(self, x, y, slots):
         """:meth:`weights` through ``pastex_kernel_weights`` (kernel_weights_pastex.cpp)."""
         from pastex.engine.plugin import native_library
 
@@ -259,7 +277,7 @@ class KernelMap:
         rows = np.empty(n * m, np.int64)
         data = np.empty(n * m)
         kept, stay = np.empty(n), np.empty(n)
-        slots = np.ascontiguousarray(self._slots_for(active), dtype=np.int64)
+        slots = np.ascontiguousarray(slots, dtype=np.int64)
         status = native_library().pastex_kernel_weights(
             n, x, y, self._ex, len(self._ex), self._ey, len(self._ey), slots,
             self.half_width, mx, my, rows, data, kept, stay)
@@ -273,17 +291,24 @@ class KernelMap:
                                shape=(self.n_cells, n))
         return ParticleWeights(matrix, unmapped=(kept <= 0) & (stay > _LOST))
 
-    def _slots_for(self, active):
-        """The extended grid's slot table with inactive cells as wall (cached per mask)."""
+    def _slots_for(self, active, inactive="wall"):
+        """The extended grid's slot table with inactive cells as wall or open (cached per mask)."""
         if active is None:
             return self._slots
         active = np.asarray(active, bool)
         cached = self._slot_cache
-        if cached is not None and np.array_equal(cached[0], active):
-            return cached[1]
+        if cached is not None and cached[1] == inactive and np.array_equal(cached[0], active):
+            return cached[2]
         s = self._slots
-        table = np.where((s >= 0) & ~active[np.maximum(s, 0)], _WALL, s)
-        self._slot_cache = (active.copy(), table)
+        if inactive == "wall":
+            table = np.where((s >= 0) & ~active[np.maximum(s, 0)], _WALL, s)
+        else:
+            # open inactive cells, and the wall beside them: paste there is
+            # outside the domain, none of it is held in by a wall
+            near = self._wall_nearest
+            beside = (near >= 0) & ~active[np.maximum(near, 0)]
+            table = np.where(((s >= 0) & ~active[np.maximum(s, 0)]) | beside, _OPEN, s)
+        self._slot_cache = (active.copy(), inactive, table)
         return table
 
     def check_kernel(self, largest_diameter, key="coupling.kernel_width"):

@@ -386,15 +386,6 @@ def advise(case: ExtrusionCase) -> dict:
                             f"phi = {phi:.2f}; "
                             "docs/coupling.md): use coupling.scheme = 'implicit' or a shorter "
                             "interval")
-        if case.drive.kind == "force":
-            # each refill of the insertion box puts paste and the paste's liquid
-            # into pores already full of liquid: the excess leaves within one
-            # coupling interval (pore pressure 300-1700 at each refill against
-            # ~1 between them on the coupled test die; Case A runs lost particles)
-            warnings.append("coupled force drive: each refill of the insertion box kicks the "
-                            "pore pressure (its paste and liquid go into pores already full; "
-                            "docs/coupling.md, 'Force drive and the refill'), so the "
-                            "coupled results are not trustworthy; use drive.kind = 'ram'")
         if cpl.scheme == "implicit" and limit < 1.0 and cpl.unfelt_filter == 0:
             # the long small-k billet: noise in the modes the drag cannot
             # transmit grew 40-fold and the run lost atoms without the filter
@@ -935,24 +926,43 @@ class ExtrusionRun:
             return NullCoupler(self.eng)
         h = cpl.resolved_cell_size(case.die.cell_size)
         width = cpl.resolved_kernel_width(case.die.cell_size, self.diam[1])
+        mesh = g.fluid_mesh(h)
+        area = g.barrel_width * g.depth
         if case.drive.kind == "ram":
             v = case.drive.ram_velocity
             x0 = self.x_back
             position = lambda: x0 + v * self._time()  # noqa: E731 - the ram face
+            moving = MovingBoundary(0, +1, position, drained=cpl.ram_drained, area=area)
         else:
-            x0 = self.x_back
-            position = lambda: x0  # noqa: E731 - the fixed back wall
-        moving = MovingBoundary(0, +1, position, drained=cpl.ram_drained and case.drive.kind == "ram",
-                                area=g.barrel_width * g.depth)
+            x_feed = self._feed_face(mesh, width)
+            moving = MovingBoundary(0, +1, lambda: x_feed, area=area, feed=True)
         return PoreCoupler(
-            self.eng, g.fluid_mesh(h), cpl, viscosity=case.lubrication.viscosity,
+            self.eng, mesh, cpl, viscosity=case.lubrication.viscosity,
             density=self.plan.density, dt=self.plan.dt, depth=g.depth, kernel_width=width,
             sauter=paste_sauter_diameter(self.diam, case.paste.small_share, case.paste.basis),
             boundaries={"outlet": SeepageFace(0.0) if cpl.outlet == "seepage"
                         else FixedPressure(0.0)},
             open_boundaries=("outlet",), open_region=lambda x, y: x > g.x_exit, moving=moving,
-            inserted_fraction=case.paste.fill_fraction if case.drive.kind == "force" else None,
             passive=not cpl.enabled)
+
+    def _feed_face(self, mesh, kernel_width) -> float:
+        """The force drive's feed face [d]: the first pressure-mesh node a kernel
+        half-width past the insertion box, so that the paste a refill inserts
+        lies wholly in the feed zone behind it (docs/coupling.md)."""
+        case, g = self.case, self.geom
+        nodes = np.unique(np.asarray(mesh.points)[:, 0])
+        need = self.x_back + case.insertion_length + 0.5 * kernel_width
+        after = nodes[nodes >= need - 1e-9]
+        h = case.coupling.resolved_cell_size(case.die.cell_size)
+        if len(after) == 0 or after[0] > g.x_entry - 2.0 * h + 1e-9:
+            raise InputError(
+                f"drive.insertion_length = {case.insertion_length:g} d: the coupled force "
+                f"drive's feed face (a kernel half-width, {0.5 * kernel_width:g} d, past the "
+                f"insertion box, on a pressure-cell face) must leave at least two pressure "
+                f"cells ({2 * h:g} d) of barrel before the die entry at x = {g.x_entry:g} d: "
+                "shorten drive.insertion_length, lengthen die.barrel_length or use smaller "
+                "coupling.cell_size")
+        return float(after[0])
 
     def _watchdog(self):
         """The run's health checks (:mod:`pastex.watchdog`), with the die's walls."""
