@@ -102,10 +102,12 @@ def test_force_drive_feeds_paste_with_its_liquid_through_the_feed_face(force_run
     phi_in = fed / (fed + s["fluid_injected_total"])
     assert 0.57 < phi_in < 0.647
     # volumes: initial + fed = remaining + extruded, solid to round-off and
-    # fluid to the solver's tolerance
+    # liquid to the solver's tolerance, with the liquid the drained feed face
+    # passed by Darcy flow (out: back into the feed; < 0: drawn from it)
     assert s["solid_initial"] + fed == pytest.approx(
         s["solid_remaining"] + s["extruded_solid"], rel=1e-9)
-    assert abs(s["fluid_initial"] + s["fluid_injected_total"] - s["fluid_remaining"]
+    back = s["fluid_out_feed_total"]
+    assert abs(s["fluid_initial"] + s["fluid_injected_total"] - back - s["fluid_remaining"]
                - s["extruded_fluid"]) < 1e-8 * s["fluid_initial"]
 
 

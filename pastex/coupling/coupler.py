@@ -41,12 +41,11 @@ One coupling step, every ``interval`` = N DEM steps (interval T = N dt), in orde
 Between coupling steps the scene may insert or remove particles; it then
 calls :meth:`PoreCoupler.refresh` so that every particle carries its force.
 
-A feed (the force drive's insertion box) is a fixed face with an inactive,
-*open* zone behind it: paste inserted there has not entered the pressure
-domain, and enters with its liquid as it crosses the face; the pore force
-on the face acts back on the paste behind it. Paste inserted inside the
-domain would meet pores already full of liquid (docs/coupling.md, "Force
-drive: the feed face").
+A feed (the force drive's insertion box) is a fixed, drained face with an
+inactive, *open* zone behind it: paste inserted there has not entered the
+pressure domain, and enters with its liquid as it crosses the face. Paste
+inserted inside the domain would meet pores already full of liquid
+(docs/coupling.md, "Force drive: the feed face").
 """
 
 from __future__ import annotations
@@ -194,20 +193,17 @@ class MovingBoundary:
     area : float
         Face area [d^2] (for the pore force on it).
     feed : bool
-        A feed face, fixed on a mesh node line: the cells behind it are a
-        feed zone, open to the kernel (paste there is outside the domain and
-        enters as it crosses the face, bringing its liquid at the
-        composition of the paste at the face: no Darcy flux, the liquid
-        moves with the solid), and the pore force on the face is put back
-        on the paste behind it (spread by each particle's share outside).
+        A feed face, fixed on a mesh node line and drained (p = 0): the
+        cells behind it are a feed zone, open to the kernel (paste there is
+        outside the domain and enters as it crosses the face, bringing its
+        liquid at the composition of the paste at the face); liquid also
+        crosses it by Darcy flow, to or from the feed's drained pores.
     """
 
     def __init__(self, axis, side, position, drained=False, area=1.0, feed=False):
         self.axis, self.side = int(axis), int(side)
-        self.position, self.drained, self.area = position, bool(drained), float(area)
         self.feed = bool(feed)
-        if self.feed and self.drained:
-            raise ValueError("a feed face is impermeable (its liquid enters with the paste)")
+        self.position, self.drained, self.area = position, bool(drained) or self.feed, float(area)
 
     def condition(self):
         return FixedPressure(0.0) if self.drained else NoFlux()
@@ -350,8 +346,7 @@ class PoreCoupler:
         self.totals = {"fluid_out": 0.0, "fluid_injected": 0.0, "cavitated": 0.0,
                        "solid_out": 0.0, "solid_in": 0.0, "gas_out": 0.0,
                        "seepage_fallback_inflow": 0.0}
-        #: the feed face's pore force put back on the paste behind it [force]
-        self._feed_force = 0.0
+
         #: per open boundary, solid and fluid volume that left through it [d^3]
         self.extruded = {name: {"solid": 0.0, "fluid": 0.0, "gas": 0.0}
                          for name in self.open_boundaries}
@@ -536,19 +531,9 @@ class PoreCoupler:
         self.engine.set_external_force(FIX_ID, None, None)
 
     def _set_forces(self, a, weights):
-        """F_i = -V_i sum_c w_ic grad p_c / phi_c into the fix external array; returns F (N, 2).
-
-        With a feed, the pore force on the feed face acts back on the paste
-        behind it, spread by each particle's volume outside the domain.
-        """
+        """F_i = -V_i sum_c w_ic grad p_c / phi_c into the fix external array; returns F (N, 2)."""
         force = weights.gather(self._grad_over_phi)
         force *= -a["volume"][:, None]
-        if self.feed and self._feed_force:
-            m = self.moving
-            behind = m.side * (a["x"][:, m.axis] - float(m.position())) < self.map.half_width
-            out = np.where(behind, a["volume"] * (1.0 - weights.share_in_domain()), 0.0)
-            if out.sum() > 0:
-                force[:, m.axis] -= m.side * self._feed_force * out / out.sum()
         self.engine.set_external_force(FIX_ID, a["id"], force)
         return force
 
@@ -691,6 +676,9 @@ class PoreCoupler:
         self.totals["fluid_out"] += out_total
         self.totals["fluid_injected"] += injected
         self.totals["solid_in"] = self.totals.get("solid_in", 0.0) + solid_in
+        if self.feed:       # liquid back into the feed by Darcy flow (< 0: drawn from it)
+            self.totals["fluid_out_feed"] = self.totals.get("fluid_out_feed", 0.0) + \
+                flows.get("ram", 0.0)
         self.totals["cavitated"] += cav
         self.totals["solid_out"] += solid_out
         if len(self.open_boundaries) == 1:
@@ -796,8 +784,6 @@ class PoreCoupler:
         applied = np.where(active, applied, 0.0)
         self._applied = applied
         self.solver.set_pressure(applied)
-        if self.feed:
-            self._feed_force = self.ram_pore_force()
         grad = self.solver.gradient()
         # F_i = -V_i sum_c w_ic grad p_c / phi_c with phi_c = V_s / V_cell (the
         # whole cell, also where a ram or piston covers part of it): the
@@ -1090,6 +1076,7 @@ class PoreCoupler:
                 else 0.0,
                 "solid_out_total": self.totals["solid_out"],
                 **({"solid_fed_total": self.totals.get("solid_in", 0.0),
+                    "fluid_out_feed_total": self.totals.get("fluid_out_feed", 0.0),
                     "feed_face_x": float(self.moving.position())} if self.feed else {}),
                 **extruded,
                 "pressure_solver_time_s": float(sum(r["solver_time_s"] for r in rows)),
