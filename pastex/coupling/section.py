@@ -51,7 +51,8 @@ class CouplingSection:
                         "default) or seepage (a surface to air: fluid seeps out at p = 0, none "
                         "is drawn in; suction inside closes the face)", choices=OUTLETS)
     ram_drained: bool = param(False, "-", "ram (or piston) face drained (p = 0) instead of "
-                              "impermeable")
+                              "impermeable (the force drive's feed face is always drained: "
+                              "docs/coupling.md)")
     mobility_factor: float = param(1.0, "-", "implicit scheme: multiplier on the estimated "
                                    "skeleton mobility T/(2 rho_p phi); 0 gives the lagged scheme",
                                    lo=0)
