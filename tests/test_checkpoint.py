@@ -303,6 +303,18 @@ def test_coupled_die_resumes_exactly(tmp_path):
                for r in csv_rows(out / "timeseries.csv"))
 
 
+def test_coupled_force_die_resumes_exactly(tmp_path):
+    """The force drive's feed face keeps per-sphere state (each sphere's share on
+    the pressure domain, whose growth is the solid fed): the coupled force die
+    killed inside a checkpoint write and resumed is the uninterrupted run."""
+    text = DIE.format(force=3.0, every=1).replace("duration = 5.0", "duration = 2.0") + \
+        "[coupling]\nenabled = true\npermeability_scale = 100.0\n"
+    whole, out, err = killed_in_a_write_and_resumed(tmp_path, text, "coupled_force")
+    got = assert_same_run(out, whole)
+    assert got["coupling"] and got["checkpoints"]["resumed_from_step"] > 0
+    assert got["solid_fed_total"] > 0 and got["feed_face_x"] > got["insertion_box"][1]
+
+
 @pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
 def test_sigterm_keeps_the_checkpoint_and_says_how_to_resume(tmp_path, reference):
     """SIGTERM (a batch system's time limit): exit 130 as before, no output left, the

@@ -62,6 +62,23 @@ def test_fields_stay_below_one_and_carry_the_pore_pressure(coupled):
     assert np.all(np.isfinite(p.cell_data["pore_pressure"][0]))
 
 
+def test_paraview_collections_list_each_frame_at_its_time(coupled):
+    # fields/*.pvd: ParaView plays the frames at their simulated times, which
+    # are the ends of output intervals (rows of the time series)
+    import xml.etree.ElementTree as ET
+
+    times = [float(r["time"]) for r in csv.DictReader(open(coupled / "timeseries.csv"))]
+    for kind in ("fields", "pore_pressure"):
+        root = ET.parse(coupled / "fields" / f"{kind}.pvd").getroot()
+        sets = root.find("Collection").findall("DataSet")
+        assert root.get("type") == "Collection" and len(sets) == 2
+        t = [float(d.get("timestep")) for d in sets]
+        assert t == sorted(t) and t[0] < t[1]
+        for d, ti in zip(sets, t):
+            assert (coupled / "fields" / d.get("file")).is_file()
+            assert min(abs(ti - tr) for tr in times) < 1e-6 * max(times)
+
+
 def test_plot_draws_pore_pressure_and_ram_parts(coupled, tmp_path):
     assert main(["plot", str(coupled), "--out", str(tmp_path)]) == 0
     names = {p.name for p in tmp_path.iterdir()}
