@@ -465,6 +465,7 @@ SUMMARY_KINDS = {
     "cavitated_volume_total": "volume", "gas_out_total": "volume",
     "seepage_fallback_inflow_total": "volume", "gas_volume_final": "volume",
     "solid_out_total": "volume", "fluid_created_total": "volume",
+    "solid_fed_total": "volume", "fluid_out_feed_total": "volume", "feed_face_x": "length",
     "solid_initial": "volume", "fluid_initial": "volume", "extruded_solid": "volume",
     "extruded_fluid": "volume", "extruded_gas": "volume", "extruded_length": "length",
     "solid_remaining": "volume", "fluid_remaining": "volume", "gas_remaining": "volume",
