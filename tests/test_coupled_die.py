@@ -128,6 +128,29 @@ def test_force_drive_feeds_paste_with_its_liquid_through_the_feed_face(force_run
                - s["extruded_fluid"]) < 1e-8 * s["fluid_initial"]
 
 
+def test_the_uncoupled_force_drive_tracks_its_fed_fluid(tmp_path):
+    # the baseline with its implicit fluid tracked takes the same feed face:
+    # the solid accounts close with the solid fed, the liquid only moves with
+    # the solid (no Darcy flow, none through the feed face), and the gap in
+    # the liquid's is what the baseline creates or destroys
+    case = tmp_path / "case.toml"
+    case.write_text(derived_case(EXAMPLE, seed=4, drive={"kind": "force", "force": 1.0},
+                                 run={"duration": 6.0, "intervals": 8, "field_frames": 0},
+                                 coupling={"enabled": False, "track_fluid": True}))
+    out = tmp_path / "out"
+    assert main(["run", str(case), "--out", str(out), "--quiet"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["coupling"] is False and s["fluid_tracked"] is True
+    fed = s["solid_fed_total"]
+    assert fed > 0 and s["feed_face_x"] > s["insertion_box"][1]
+    assert s["solid_initial"] + fed == pytest.approx(
+        s["solid_remaining"] + s["extruded_solid"], rel=1e-9)
+    assert s["fluid_out_feed_total"] == 0.0
+    gap = (s["fluid_remaining"] + s["extruded_fluid"] - s["fluid_initial"]
+           - s["fluid_injected_total"])
+    assert gap == pytest.approx(s["fluid_created_total"], rel=1e-6, abs=1e-9 * s["fluid_initial"])
+
+
 def test_a_coupled_force_drive_is_not_warned_about():
     import tomllib
 

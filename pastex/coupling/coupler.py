@@ -56,7 +56,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from pastex.coupling.mapping import KernelMap
+from pastex.coupling.mapping import KernelMap, hat_cdf
 from pastex.coupling.mobility import GradientMobility
 from pastex.errors import InputError, PressureDiverged, RunFailed
 from pastex.solvers.darcy import DarcySolver, FixedPressure, NoFlux
@@ -385,6 +385,11 @@ class PoreCoupler:
 
     def restore(self, saved: dict) -> None:
         """Continue from :meth:`saved` (the coupler was just built by the same case)."""
+        if self.feed and "feed" not in saved["own"]:
+            raise InputError("--resume: this checkpoint of a coupled force drive was written by "
+                             "an older pastex, whose refills put paste into the pressure domain "
+                             "(docs/coupling.md, 'Force drive: the feed face'); the feed face "
+                             "cannot continue it: run again without --resume")
         self.__dict__.update(saved["own"])
         self.solver.__dict__.update(saved["solver"])
         if self.corrector is not None and saved["corrector"] is not None:
@@ -557,11 +562,8 @@ class PoreCoupler:
         avail1 = self._available(position, active)
         phi = _ratio(vs1, avail1, active & (avail1 > 0))
         self._phi = phi
-        # each particle's share on the domain's cells (a feed's paste enters
-        # the domain as this grows)
-        share1 = w1.share_in_domain() if self.feed else None
         prev, self._prev = self._prev, (a["id"].copy(), a["x"].copy(), a["volume"].copy(),
-                                        position, share1)
+                                        position)
         inserted = self._inserted
         self._inserted = set()
         g1 = self._gas_cells(w1, a["id"])
@@ -575,8 +577,7 @@ class PoreCoupler:
             if not self.passive:
                 self._set_forces(a, w1)
             return None
-        ids0, x0, vol0, pos0 = prev[:4]
-        share0 = prev[4] if len(prev) > 4 else None
+        ids0, x0, vol0, pos0 = prev
         T = self.interval * self.dt
         if self._last_active is not None and np.array_equal(active, self._last_active):
             vs0 = self._last_vs            # same cells: the last step's mapping holds
@@ -588,34 +589,32 @@ class PoreCoupler:
         self._last_active, self._last_vs = active, vs1
         avail0 = self._available(pos0, active, now=position)
         # displacements of the particles present at both ends
-        if self.feed and share0 is None:      # (a checkpoint of an older pastex)
-            share0 = self._weights(x0, active).share_in_domain()
         if np.array_equal(ids0, a["id"]):        # no particle came or went
             found = np.ones(len(ids0), bool)
             dx = a["x"][:, :2] - x0[:, :2]
-            share_before = share0
+            x_before = x0[:, :2]
         else:
             order = np.argsort(ids0)
             loc = np.clip(np.searchsorted(ids0[order], a["id"]), 0, max(len(ids0) - 1, 0))
             found = (ids0[order][loc] == a["id"]) if len(ids0) else np.zeros(len(a["id"]), bool)
             dx = np.zeros((len(a["id"]), 2))
             dx[found] = a["x"][found, :2] - x0[order][loc[found], :2]
-            if self.feed:
-                share_before = np.zeros(len(a["id"]))
-                share_before[found] = share0[order][loc[found]]
+            x_before = a["x"][:, :2] - dx          # (new spheres: where they are)
         if self.map.periodic_x:
             period = self.map.x_nodes[-1] - self.map.x_nodes[0]
             dx[:, 0] -= period * np.round(dx[:, 0] / period)
         momentum = w1.spread(a["volume"][:, None] * dx / T)
         u_s = _ratio(momentum, vs1[:, None], vs1[:, None] > 0)
-        new = ~found & np.isin(a["id"], list(inserted)) if inserted else np.zeros(len(a["id"]), bool)
+        new = (~found & np.isin(a["id"], list(inserted)) if inserted
+               else np.zeros(len(a["id"]), bool))
         # liquid moves with the solid where no gas fills the pores; through an
         # open boundary at the composition of the paste inside it
         gas_share = _ratio(g1, avail1, active & (avail1 > 0))
         occupied = phi + gas_share
         leaving = occupied
         if self._coverage_inside is not None:
-            inside = ~np.asarray(self._open_region(a["x"][:, 0], a["x"][:, 1]), bool)
+            inside = (np.ones(len(a["id"]), bool) if self._open_region is None else
+                      ~np.asarray(self._open_region(a["x"][:, 0], a["x"][:, 1]), bool))
             own = np.column_stack([a["volume"], self._gas_of(a["id"])]) * inside[:, None]
             vs_in, g_in = w1.spread(own).T
             cover = self._coverage_inside * avail1
@@ -625,12 +624,13 @@ class PoreCoupler:
         # liquid that entered with the fed paste (through the feed face)
         injected = -feed_out * T
         if self.feed:
-            # solid fed: the growth of the domain share of the particles at
-            # the feed face (new ones had none); a particle moves far less
-            # than a kernel width in one interval
-            reach = 2.0 * self.map.kernel_width + 1.0
-            near = self.moving.side * (a["x"][:, self.moving.axis] - position) < reach
-            solid_in = float((a["volume"] * (share1 - share_before))[near].sum())
+            # solid fed: the growth of each sphere's share in front of the
+            # feed face, the hat kernel's CDF across it (exact: the feed zone
+            # and the walls beside it are open; new spheres start from none)
+            ax, side, b = self.moving.axis, self.moving.side, self.map.half_width
+            in_front = hat_cdf(side * (a["x"][:, ax] - position) / b)
+            before = np.where(found, hat_cdf(side * (x_before[:, ax] - position) / b), 0.0)
+            solid_in = float(a["volume"] @ (in_front - before))
         else:
             # paste inserted inside the domain (all its share at once)
             solid_in = (float(np.where(new, a["volume"], 0.0) @ w1.share_in_domain())
@@ -1045,6 +1045,14 @@ class PoreCoupler:
             return math.nan
         return e["solid"] / (e["solid"] + e["fluid"])
 
+    def _feed_summary(self) -> dict:
+        """The feed face's position and totals (force drive), else nothing."""
+        if not self.feed:
+            return {}
+        return {"feed_face_x": float(self.moving.position()),
+                "solid_fed_total": self.totals.get("solid_in", 0.0),
+                "fluid_out_feed_total": self.totals.get("fluid_out_feed", 0.0)}
+
     def summary(self) -> dict:
         """Run-level coupling facts for summary.json."""
         rows = self.rows
@@ -1059,7 +1067,7 @@ class PoreCoupler:
             return {"coupling": False, "fluid_tracked": True, "coupling_steps": len(rows),
                     "fluid_out_total": self.totals["fluid_out"],
                     "fluid_injected_total": self.totals["fluid_injected"],
-                    "solid_out_total": self.totals["solid_out"],
+                    "solid_out_total": self.totals["solid_out"], **self._feed_summary(),
                     "fluid_created_total": self.cumulative_error, **extruded}
         err = [abs(r["balance_error_relative"]) for r in rows]
         return {"coupling": True, "coupling_scheme": self.settings.scheme,
@@ -1075,9 +1083,7 @@ class PoreCoupler:
                 "gas_volume_final": float(self._last_gas.sum()) if self._last_gas is not None
                 else 0.0,
                 "solid_out_total": self.totals["solid_out"],
-                **({"solid_fed_total": self.totals.get("solid_in", 0.0),
-                    "fluid_out_feed_total": self.totals.get("fluid_out_feed", 0.0),
-                    "feed_face_x": float(self.moving.position())} if self.feed else {}),
+                **self._feed_summary(),
                 **extruded,
                 "pressure_solver_time_s": float(sum(r["solver_time_s"] for r in rows)),
                 "pressure_solver_iterations": int(sum(r["solver_iterations"] for r in rows))}

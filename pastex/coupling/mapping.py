@@ -202,6 +202,8 @@ class KernelMap:
         yc = np.clip(0.5 * (self._ey[1:] + self._ey[:-1]), self.y_nodes[0], self.y_nodes[-1])
         jx = np.clip(np.searchsorted(self.x_nodes, xc) - 1, 0, len(self.x_nodes) - 2)
         jy = np.clip(np.searchsorted(self.y_nodes, yc) - 1, 0, len(self.y_nodes) - 2)
+        jx = np.where(ix_real >= 0, ix_real, jx)      # periodic copies wrap
+        jy = np.where(iy_real >= 0, iy_real, jy)
         nearest = table[jx[:, None], jy[None, :]]
         self._wall_nearest = np.where(ext == _WALL, nearest, -1)
         self._slot_cache = None

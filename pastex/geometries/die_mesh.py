@@ -147,6 +147,13 @@ def _mesh_with_sets(points, quads, classify):
                        cell_sets=cell_sets)
 
 
+def die_x_nodes(barrel_length, die_length, cell_size, grading=None):
+    """The x node lines of :func:`square_entry_die_mesh` [length] (same arguments)."""
+    x_entry = barrel_length
+    return _join(_segment_nodes(0.0, x_entry, cell_size, "end", grading),
+                 _segment_nodes(x_entry, x_entry + die_length, cell_size, "start", grading))
+
+
 def square_entry_die_mesh(barrel_width, barrel_length, die_width, die_length,
                           cell_size, grading=None):
     """Quad mesh of the planar square-entry die (barrel + die land).
@@ -196,9 +203,7 @@ def square_entry_die_mesh(barrel_width, barrel_length, die_width, die_length,
                          f"got {grading!r}")
     w0, w = 0.5 * barrel_width, 0.5 * die_width
     x_entry, x_end = barrel_length, barrel_length + die_length
-    x_nodes = _join(
-        _segment_nodes(0.0, x_entry, cell_size, "end", grading),
-        _segment_nodes(x_entry, x_end, cell_size, "start", grading))
+    x_nodes = die_x_nodes(barrel_length, die_length, cell_size, grading)
     y_nodes = _join(
         _segment_nodes(-w0, -w, cell_size, "end", grading),
         _segment_nodes(-w, w, cell_size, "both", grading),

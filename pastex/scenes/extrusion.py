@@ -114,7 +114,7 @@ class DriveSection:
     force: float = param(1.0, "force", "force drive: body force F on each particle in the "
                          "insertion box (positive; the ram drive does not read it)", lo=0,
                          allowed="(0, inf); [0, inf) with the ram drive")
-    insertion_length: float | None = param(None, "d", "force drive: length of the insertion box from x = 0 (default W0/4)", lo=0, lo_open=True, optional=True)
+    insertion_length: float | None = param(None, "d", "force drive: length of the insertion box from the back wall (x = 0, or 1.5 pressure cells in where the fluid is mapped; default W0/4); coupled, the feed face a kernel half-width past it must leave two pressure cells of barrel", lo=0, lo_open=True, optional=True)
     ram_velocity: float = param(0.01, "d/time", "ram drive: ram speed", lo=0, lo_open=True)
     ram_stroke: float | None = param(None, "d", "ram drive: distance the ram travels (default: half of barrel_length - W0)", lo=0, lo_open=True, optional=True)
 
@@ -197,6 +197,8 @@ class ExtrusionCase:
                 raise InputError(f"drive.insertion_length = {ins:g} leaves no barrel between "
                                  "the insertion box and the entry region: shorten it or "
                                  "lengthen die.barrel_length")
+            if self.coupling.maps_fluid:
+                self.feed_face_x()
         elif self.stroke >= g.barrel_length - g.barrel_width:
             raise InputError(f"drive.ram_stroke = {self.stroke:g} would bring the ram into "
                              f"the entry region (within W0 = {g.barrel_width:g} of the die "
@@ -206,6 +208,39 @@ class ExtrusionCase:
     def insertion_length(self) -> float:
         g = self.die.geometry()
         return self.drive.insertion_length or 0.25 * g.barrel_width
+
+    @property
+    def back_wall_x(self) -> float:
+        """The back wall's (or the ram's starting) x [d]: 1.5 pressure cells in
+        where the fluid is mapped, else 0."""
+        cpl = self.coupling
+        return 1.5 * cpl.resolved_cell_size(self.die.cell_size) if cpl.maps_fluid else 0.0
+
+    def feed_face_x(self) -> float:
+        """The coupled force drive's feed face [d] (docs/coupling.md).
+
+        The first pressure-mesh node line a kernel half-width past the
+        insertion box, so that the paste a refill inserts lies wholly in the
+        feed zone behind it. InputError if it leaves less than two pressure
+        cells of barrel before the die entry.
+        """
+        from pastex.geometries.die_mesh import die_x_nodes
+
+        g, cpl = self.die.geometry(), self.coupling
+        h = cpl.resolved_cell_size(self.die.cell_size)
+        b = 0.5 * cpl.resolved_kernel_width(self.die.cell_size, self.paste.diameters[1])
+        nodes = die_x_nodes(g.barrel_length, g.die_length, h)
+        need = self.back_wall_x + self.insertion_length + b
+        after = nodes[nodes >= need - 1e-9]
+        if len(after) == 0 or after[0] > g.x_entry - 2.0 * h + 1e-9:
+            raise InputError(
+                f"drive.insertion_length = {self.insertion_length:g} d: the coupled force "
+                f"drive's feed face (a kernel half-width, {b:g} d, past the insertion box, "
+                f"on a pressure-cell face) must leave at least two pressure cells "
+                f"({2 * h:g} d) of barrel before the die entry at x = {g.x_entry:g} d: "
+                "shorten drive.insertion_length, lengthen die.barrel_length or use smaller "
+                "coupling.cell_size")
+        return float(after[0])
 
     @property
     def stroke(self) -> float:
@@ -284,10 +319,9 @@ _SPEED_ESTIMATE = 2.0e6  # particle-steps/s of the full model on one core
 def _size(case: ExtrusionCase, plan) -> tuple[int, int]:
     """Estimated paste particles and the production's steps [-, -]."""
     g = case.die.geometry()
-    cpl = case.coupling
     # the billet fills barrel (behind the back wall's 1.5 pressure cells
     # where the fluid is mapped) and die land at the fill fraction
-    x_back = 1.5 * cpl.resolved_cell_size(case.die.cell_size) if cpl.maps_fluid else 0.0
+    x_back = case.back_wall_x
     n = round(((g.barrel_length - x_back) * g.barrel_width + g.die_length * g.die_width)
               * g.depth * case.paste.fill_fraction / _mean_particle_volume(case.paste))
     return n, math.ceil(run_duration(case) / plan.dt)
@@ -725,9 +759,7 @@ class ExtrusionRun:
         #: the billet (or barrel fill) spans [x_back, x_entry] and the die land;
         #: where the coupler maps the paste the ram starts 1.5 pressure cells
         #: in, so that the cells behind it stand for the ram's side
-        cpl = case.coupling
-        self.x_back = (1.5 * cpl.resolved_cell_size(case.die.cell_size)
-                       if cpl.maps_fluid else 0.0)
+        self.x_back = case.back_wall_x
         (xlo, xhi), (ylo, yhi), (zlo, zhi) = g.box(self.x_back - 1.0)
         self.xlo = xlo
         eng.commands([
@@ -934,7 +966,7 @@ class ExtrusionRun:
             position = lambda: x0 + v * self._time()  # noqa: E731 - the ram face
             moving = MovingBoundary(0, +1, position, drained=cpl.ram_drained, area=area)
         else:
-            x_feed = self._feed_face(mesh, width)
+            x_feed = case.feed_face_x()
             moving = MovingBoundary(0, +1, lambda: x_feed, area=area, feed=True)
         return PoreCoupler(
             self.eng, mesh, cpl, viscosity=case.lubrication.viscosity,
@@ -944,25 +976,6 @@ class ExtrusionRun:
                         else FixedPressure(0.0)},
             open_boundaries=("outlet",), open_region=lambda x, y: x > g.x_exit, moving=moving,
             passive=not cpl.enabled)
-
-    def _feed_face(self, mesh, kernel_width) -> float:
-        """The force drive's feed face [d]: the first pressure-mesh node a kernel
-        half-width past the insertion box, so that the paste a refill inserts
-        lies wholly in the feed zone behind it (docs/coupling.md)."""
-        case, g = self.case, self.geom
-        nodes = np.unique(np.asarray(mesh.points)[:, 0])
-        need = self.x_back + case.insertion_length + 0.5 * kernel_width
-        after = nodes[nodes >= need - 1e-9]
-        h = case.coupling.resolved_cell_size(case.die.cell_size)
-        if len(after) == 0 or after[0] > g.x_entry - 2.0 * h + 1e-9:
-            raise InputError(
-                f"drive.insertion_length = {case.insertion_length:g} d: the coupled force "
-                f"drive's feed face (a kernel half-width, {0.5 * kernel_width:g} d, past the "
-                f"insertion box, on a pressure-cell face) must leave at least two pressure "
-                f"cells ({2 * h:g} d) of barrel before the die entry at x = {g.x_entry:g} d: "
-                "shorten drive.insertion_length, lengthen die.barrel_length or use smaller "
-                "coupling.cell_size")
-        return float(after[0])
 
     def _watchdog(self):
         """The run's health checks (:mod:`pastex.watchdog`), with the die's walls."""
