@@ -37,6 +37,11 @@ from pastex.errors import InputError
 __all__ = ["square_entry_die_mesh", "rectangle_mesh", "boundary_edges"]
 
 
+def segment_cells(length, cell_size) -> int:
+    """Cells on a straight segment of ``length`` [length]: ceil(length / cell_size)."""
+    return max(1, math.ceil(length / cell_size - 1e-9))
+
+
 def _segment_nodes(start, end, cell_size, refine, grading):
     """Node coordinates of one straight segment, optionally graded.
 
@@ -60,7 +65,7 @@ def _segment_nodes(start, end, cell_size, refine, grading):
     length = end - start
     if length <= 0.0:
         return np.array([start])
-    n = max(1, math.ceil(length / cell_size - 1e-9))
+    n = segment_cells(length, cell_size)
     t = np.linspace(0.0, 1.0, n + 1)
     if grading is not None and grading > 1.0 and refine is not None:
         # Smooth map t -> f(t) with f'(t) = 1 -+ a cos(.): the size ratio is
@@ -147,13 +152,6 @@ def _mesh_with_sets(points, quads, classify):
                        cell_sets=cell_sets)
 
 
-def die_x_nodes(barrel_length, die_length, cell_size, grading=None):
-    """The x node lines of :func:`square_entry_die_mesh` [length] (same arguments)."""
-    x_entry = barrel_length
-    return _join(_segment_nodes(0.0, x_entry, cell_size, "end", grading),
-                 _segment_nodes(x_entry, x_entry + die_length, cell_size, "start", grading))
-
-
 def square_entry_die_mesh(barrel_width, barrel_length, die_width, die_length,
                           cell_size, grading=None):
     """Quad mesh of the planar square-entry die (barrel + die land).
@@ -203,7 +201,9 @@ def square_entry_die_mesh(barrel_width, barrel_length, die_width, die_length,
                          f"got {grading!r}")
     w0, w = 0.5 * barrel_width, 0.5 * die_width
     x_entry, x_end = barrel_length, barrel_length + die_length
-    x_nodes = die_x_nodes(barrel_length, die_length, cell_size, grading)
+    x_nodes = _join(
+        _segment_nodes(0.0, x_entry, cell_size, "end", grading),
+        _segment_nodes(x_entry, x_end, cell_size, "start", grading))
     y_nodes = _join(
         _segment_nodes(-w0, -w, cell_size, "end", grading),
         _segment_nodes(-w, w, cell_size, "both", grading),

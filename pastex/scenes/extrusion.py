@@ -224,15 +224,16 @@ class ExtrusionCase:
         feed zone behind it. InputError if it leaves less than two pressure
         cells of barrel before the die entry.
         """
-        from pastex.geometries.die_mesh import die_x_nodes
+        from pastex.geometries.die_mesh import segment_cells
 
         g, cpl = self.die.geometry(), self.coupling
         h = cpl.resolved_cell_size(self.die.cell_size)
         b = 0.5 * cpl.resolved_kernel_width(self.die.cell_size, self.paste.diameters[1])
-        nodes = die_x_nodes(g.barrel_length, g.die_length, h)
+        # the barrel's node lines are uniform (the die's mesh is not graded)
+        spacing = g.x_entry / segment_cells(g.x_entry, h)
         need = self.back_wall_x + self.insertion_length + b
-        after = nodes[nodes >= need - 1e-9]
-        if len(after) == 0 or after[0] > g.x_entry - 2.0 * h + 1e-9:
+        face = math.ceil(need / spacing - 1e-9) * spacing
+        if face > g.x_entry - 2.0 * h + 1e-9:
             raise InputError(
                 f"drive.insertion_length = {self.insertion_length:g} d: the coupled force "
                 f"drive's feed face (a kernel half-width, {b:g} d, past the insertion box, "
@@ -240,7 +241,7 @@ class ExtrusionCase:
                 f"({2 * h:g} d) of barrel before the die entry at x = {g.x_entry:g} d: "
                 "shorten drive.insertion_length, lengthen die.barrel_length or use smaller "
                 "coupling.cell_size")
-        return float(after[0])
+        return float(face)
 
     @property
     def stroke(self) -> float:
