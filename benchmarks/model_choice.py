@@ -233,6 +233,10 @@ def compare(results: dict, variant: str, against: str) -> dict:
     row["wall_time_s"] = float(t)
     row["cost_vs_reference"] = float(t / t_ref)
     row["seeds"] = min(len(results[variant]), len(results[against]))
+    # runs whose averaging window drifts (pastex's steadiness test): their
+    # error is a transient's, not a steady state's
+    row["steady_runs"] = sum(bool(s.get("steady")) for s in results[variant])
+    row["runs"] = len(results[variant])
     # judged only with a band (two seeds or more on both sides)
     row["within_5_percent"] = (all(verdict(row, m, TOLERANCE) == "within" for m in METRICS[:2])
                                if row["seeds"] > 1 else None)
@@ -303,17 +307,22 @@ def chart(rows: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
     from matplotlib.ticker import FixedLocator, FormatStrFormatter, NullLocator
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharex=True)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 5.0), sharex=True)
     costs = [r["cost_vs_reference"] for r in rows] or [1.0]
     ticks = [t for t in (0.1, 0.2, 0.3, 0.5, 0.7, 1, 2, 3, 5, 10)
              if 0.7 * min(costs) <= t <= 1.4 * max(costs)]
     for ax, m, label in zip(axes, METRICS[:2], ("die velocity", "total pressure drop")):
         # one colour and marker per variant, the same in both panels (variants
         # of nearly one cost would hide each other's labels)
+        # hollow: not every run of the variant was steady (a transient's error)
         for i, r in enumerate(rows):
+            steady = r.get("steady_runs", r.get("runs")) == r.get("runs")
             ax.errorbar(r["cost_vs_reference"], 100 * r[f"{m}_error"],
                         yerr=100 * r[f"{m}_band"], fmt="osD^v<>p*h"[i % 10], capsize=3,
-                        color=f"C{i % 10}", label=r["variant"])
+                        color=f"C{i % 10}", mfc=None if steady else "none",
+                        label=r["variant"] + ("" if steady else
+                                              f" (unsteady: {r['runs'] - r['steady_runs']}"
+                                              f" of {r['runs']} runs)"))
         ax.axhspan(-5, 5, color="0.9", zorder=0, label="within 5%")
         ax.axhline(0, color="0.5", lw=0.8)
         ax.set_xscale("log")
@@ -323,10 +332,12 @@ def chart(rows: list[dict], path: Path) -> None:
         ax.xaxis.set_minor_locator(NullLocator())
         ax.set_xlabel("production wall time / reference's [-]")
         ax.set_ylabel(f"{label}: error against the reference [%]")
-        ax.legend(loc="best", fontsize=8)
+    # one legend for both panels, below them (inside, it hid markers)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
     fig.suptitle("Model choice on the small die at the seed's Case A settings "
-                 "(mean over seeds, 3-SE bars)")
-    fig.tight_layout()
+                 "(mean over seeds, 3-SE bars; hollow: runs not steady)")
+    fig.tight_layout(rect=(0, 0.05 + 0.025 * ((len(rows) + 1) // 4), 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
 
