@@ -316,7 +316,7 @@ def chart(rows: list[dict], path: Path) -> None:
         # of nearly one cost would hide each other's labels)
         # hollow: not every run of the variant was steady (a transient's error)
         for i, r in enumerate(rows):
-            steady = r.get("steady_runs", r.get("runs")) == r.get("runs")
+            steady = r["steady_runs"] == r["runs"]
             ax.errorbar(r["cost_vs_reference"], 100 * r[f"{m}_error"],
                         yerr=100 * r[f"{m}_band"], fmt="osD^v<>p*h"[i % 10], capsize=3,
                         color=f"C{i % 10}", mfc=None if steady else "none",

@@ -304,9 +304,10 @@ def test_coupled_die_resumes_exactly(tmp_path):
 
 
 def test_coupled_force_die_resumes_exactly(tmp_path):
-    """The force drive's feed face keeps per-sphere state (each sphere's share on
-    the pressure domain, whose growth is the solid fed): the coupled force die
-    killed inside a checkpoint write and resumed is the uninterrupted run."""
+    """The force drive's feed face (its totals, and the positions one coupling
+    interval back that the solid fed is measured from) is saved too: the coupled
+    force die killed inside a checkpoint write and resumed is the uninterrupted
+    run."""
     text = DIE.format(force=3.0, every=1).replace("duration = 5.0", "duration = 2.0") + \
         "[coupling]\nenabled = true\npermeability_scale = 100.0\n"
     whole, out, err = killed_in_a_write_and_resumed(tmp_path, text, "coupled_force")

@@ -345,8 +345,7 @@ class PoreCoupler:
         self.initial = None
         self.totals = {"fluid_out": 0.0, "fluid_injected": 0.0, "cavitated": 0.0,
                        "solid_out": 0.0, "solid_in": 0.0, "gas_out": 0.0,
-                       "seepage_fallback_inflow": 0.0}
-
+                       "seepage_fallback_inflow": 0.0, "fluid_out_feed": 0.0}
         #: per open boundary, solid and fluid volume that left through it [d^3]
         self.extruded = {name: {"solid": 0.0, "fluid": 0.0, "gas": 0.0}
                          for name in self.open_boundaries}
@@ -438,12 +437,9 @@ class PoreCoupler:
         px = lo[:, 0, None] + (hi - lo)[:, 0, None] * fx.ravel()[None, :]
         py = lo[:, 1, None] + (hi - lo)[:, 1, None] * fy.ravel()[None, :]
         vol = np.repeat(m.cell_volumes / per_axis ** 2, per_axis ** 2)
-        if self.feed:
-            # the feed zone behind its (fixed) face is open too
-            active = self._active(float(self.moving.position()))
-            w = self._weights(np.column_stack([px.ravel(), py.ravel()]), active)
-        else:
-            w = m.weights(np.column_stack([px.ravel(), py.ravel()]))
+        # with a feed, the feed zone behind its (fixed) face is open too
+        active = self._active(float(self.moving.position())) if self.feed else None
+        w = self._weights(np.column_stack([px.ravel(), py.ravel()]), active)
         return w.spread(vol) / m.cell_volumes
 
     def _weights(self, positions, active):
@@ -675,10 +671,10 @@ class PoreCoupler:
         self.cumulative_error += error
         self.totals["fluid_out"] += out_total
         self.totals["fluid_injected"] += injected
+        # (.get: a ram checkpoint of an older pastex has no "solid_in")
         self.totals["solid_in"] = self.totals.get("solid_in", 0.0) + solid_in
         if self.feed:       # liquid back into the feed by Darcy flow (< 0: drawn from it)
-            self.totals["fluid_out_feed"] = self.totals.get("fluid_out_feed", 0.0) + \
-                flows.get("ram", 0.0)
+            self.totals["fluid_out_feed"] += flows.get("ram", 0.0)
         self.totals["cavitated"] += cav
         self.totals["solid_out"] += solid_out
         if len(self.open_boundaries) == 1:
@@ -1050,8 +1046,8 @@ class PoreCoupler:
         if not self.feed:
             return {}
         return {"feed_face_x": float(self.moving.position()),
-                "solid_fed_total": self.totals.get("solid_in", 0.0),
-                "fluid_out_feed_total": self.totals.get("fluid_out_feed", 0.0)}
+                "solid_fed_total": self.totals["solid_in"],
+                "fluid_out_feed_total": self.totals["fluid_out_feed"]}
 
     def summary(self) -> dict:
         """Run-level coupling facts for summary.json."""
