@@ -151,6 +151,24 @@ def test_the_uncoupled_force_drive_tracks_its_fed_fluid(tmp_path):
     assert gap == pytest.approx(s["fluid_created_total"], rel=1e-6, abs=1e-9 * s["fluid_initial"])
 
 
+def test_a_feed_face_with_no_barrel_left_is_refused_by_key(tmp_path):
+    # 4 d cells: the face a 4 d half-width past an 8.5 d box lands at x = 20,
+    # within two cells of the die entry at 24: exit 2 naming the key, no DIR
+    case = tmp_path / "case.toml"
+    case.write_text(derived_case(EXAMPLE, drive={"kind": "force", "insertion_length": 8.5},
+                                 coupling={"cell_size": 4.0}))
+    out = tmp_path / "out"
+    assert main(["run", str(case), "--out", str(out), "--quiet"]) == 2
+    assert not out.exists()
+    import tomllib
+
+    from pastex.errors import InputError
+    from pastex.scenes import load_case
+
+    with pytest.raises(InputError, match="drive.insertion_length = 8.5 d: the coupled force"):
+        load_case(data=tomllib.loads(case.read_text()))
+
+
 def test_a_coupled_force_drive_is_not_warned_about():
     import tomllib
 
