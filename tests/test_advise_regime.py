@@ -79,10 +79,11 @@ STUDY = [("yield", 0.5, 16.34, 0.0303),
          ("viscous", 0.5, 0.54, 0.0191), ("viscous", 0.5 / 30.0, 0.0179, 0.0188),
          # the cohesive paste on the corrected billet ("On the corrected billet"), its
          # rate-free part calibrated on the two slow rams (COHESIVE_PRESSURE_FACTOR)
-         pytest.param("cohesive", 0.5, 16.47, 0.0058, marks=pytest.mark.xfail(
-             strict=True, reason="estimated 10.4 against 16.5 measured (0.63x), Pi 0.59x: "
-             "the fast coupled ram's pore-liquid resistance (16.5 against 9.8 uncoupled) is "
-             "not in the estimate")),
+         # at the margin: estimated 10.4 against 16.5 measured (0.63x), Pi 0.64x (the
+         # fast coupled ram's pore-liquid resistance, 16.5 against 9.8 uncoupled, is not
+         # in the estimate; Pi was 0.59x while advise took L from the back wall, not
+         # from the ram face the run measures it from)
+         ("cohesive", 0.5, 16.47, 0.0058),
          ("cohesive", 0.5 / 30.0, 6.12, 0.0640), ("cohesive", 0.005, 7.26, 0.2546)]
 
 

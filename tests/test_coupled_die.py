@@ -178,6 +178,21 @@ def test_a_coupled_force_drive_is_not_warned_about():
                 if "force drive" in w]
 
 
+def test_the_force_drives_migration_length_starts_at_its_feed_face(force_run):
+    import tomllib
+
+    from pastex.api import advise
+
+    # the pressure domain, and the paste the liquid drains along, starts at
+    # the feed face, not the back wall behind the insertion box; advise says
+    # the same before the run
+    s = json.loads((force_run / "summary.json").read_text())
+    assert s["migration_length"] == pytest.approx(s["barrel_length"] - s["feed_face_x"],
+                                                  rel=1e-12)
+    assert advise(tomllib.loads(FORCE_CASE))["migration_length_estimate"] == pytest.approx(
+        s["migration_length"], rel=1e-12)
+
+
 def test_a_refill_does_not_kick_the_pore_pressure(force_run):
     # the coupling steps that follow a refill (the first after each interval
     # with inserted paste) see a pore pressure within 10x the largest of the
@@ -222,6 +237,11 @@ def test_summary_reports_the_migration_number(coupled):
                                                   rel=1e-12)
     assert s["migration_number"] == pytest.approx(
         k * s["ram_pressure"] / (0.05 * 0.2 * s["migration_length"]), rel=1e-12)
+    # advise computes Pi before the run along the same length
+    from pastex.api import advise
+
+    assert advise(tomllib.loads(CASE))["migration_length_estimate"] == pytest.approx(
+        s["migration_length"], rel=1e-12)
 
 
 def _volumes(s):

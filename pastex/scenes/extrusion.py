@@ -216,6 +216,15 @@ class ExtrusionCase:
         cpl = self.coupling
         return 1.5 * cpl.resolved_cell_size(self.die.cell_size) if cpl.maps_fluid else 0.0
 
+    def migration_length(self) -> float:
+        """L of the migration number Pi = k P/(mu V L) [d]: the paste's length
+        along which its liquid drains at the start, from where the pressure
+        domain begins (the ram face, or the coupled force drive's feed face)
+        to the die entry."""
+        start = (self.feed_face_x() if self.drive.kind != "ram" and self.coupling.maps_fluid
+                 else self.back_wall_x)
+        return self.die.geometry().x_entry - start
+
     def feed_face_x(self) -> float:
         """The coupled force drive's feed face [d] (docs/coupling.md).
 
@@ -435,7 +444,8 @@ def advise(case: ExtrusionCase) -> dict:
     p_est = regime["pressure_estimate"] or _ETA_R_GUESS * case.lubrication.viscosity * rate
     v = (case.drive.ram_velocity if case.drive.kind == "ram"
          else 0.5 * rate * g.die_width / g.contraction_ratio)     # the barrel's
-    mig = _migration_inputs(case, p_est, v, g.barrel_length, case.paste.fill_fraction)
+    mig = _migration_inputs(case, p_est, v, case.migration_length(),
+                            case.paste.fill_fraction)
     coupling.update({f"{k}_estimate": x for k, x in mig.items()})
     coupling["model_advice"] = coupling_advice(mig["migration_number"], case.coupling.enabled)
     warning = coupling["model_advice"].pop("warning")
@@ -1393,14 +1403,15 @@ class ExtrusionRun:
 
     def _migration(self, out) -> dict:
         """Pi = k P/(mu V L) of the run: k at the mapped billet phi, P the ram (or
-        drive) pressure, V the ram (or barrel) velocity, L the billet's length."""
+        drive) pressure, V the ram (or barrel) velocity, L the billet's length
+        (:meth:`ExtrusionCase.migration_length`)."""
         case, g = self.case, self.geom
         if case.drive.kind == "ram":
             pressure, velocity = out["ram_pressure"], case.drive.ram_velocity
         else:
             pressure = out["drive_force"] / (g.barrel_width * g.depth)
             velocity = out["barrel_velocity"]
-        return _migration_inputs(case, pressure, velocity, g.x_entry - self.x_back,
+        return _migration_inputs(case, pressure, velocity, case.migration_length(),
                                  out["billet_volume_fraction_mapped"])
 
     def _x_start(self, t):
