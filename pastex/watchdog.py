@@ -114,9 +114,16 @@ class WatchdogTripped(RunFailed):
 
     def __init__(self, kind, step, time, detail, fix, scene="run"):
         self.kind, self.step, self.time = kind, int(step), float(time)
-        self.detail, self.fix = detail, fix
+        self.detail, self.fix, self.scene = detail, fix, scene
         super().__init__(f"watchdog ({kind}): {_WHAT[kind]} at step {self.step} "
                          f"(t = {self.time:.6g}) of the {scene}: {detail}. Likely fix: {fix}")
+
+    def __reduce__(self):
+        # rebuilt from its fields, not its message: a sweep's or study's worker
+        # process hands it to the parent by pickle, and an exception that
+        # cannot be rebuilt there breaks the whole pool (every other run fails)
+        return (type(self), (self.kind, self.step, self.time, self.detail, self.fix,
+                             self.scene))
 
 
 @dataclass(frozen=True)

@@ -371,3 +371,43 @@ def test_huge_drive_stops_the_cli_with_exit_3(tmp_path):
     _assert_failed_run(tmp_path / "out", "overlap", "mean diameters", "watchdog.max_overlap",
                        "contact.stiffness")
     assert json.loads((tmp_path / "out" / "case.json").read_text())["drive"]["force"] == 1.0e4
+
+
+# -- across processes (sweeps and studies run points in worker processes) -------------------
+
+
+def test_every_run_failure_survives_a_pickle_round_trip():
+    """A worker hands its run's failure to the parent by pickle: one that cannot be
+    rebuilt there broke the whole process pool (every other run of a study was
+    reported "terminated abruptly"), as WatchdogTripped did before it had
+    ``__reduce__``."""
+    import pickle
+
+    from pastex.errors import InputError, RunFailed
+
+    errors = [WatchdogTripped("kinetic", 707200, 1358.71, "the mean kinetic energy is high",
+                              "lower drive.ram_velocity", scene="die"),
+              LammpsUnstable("lost atoms", lammps_message="Lost atoms: 3", kind="lost"),
+              PressureDiverged("the pressure solve diverged"), RunFailed("why"),
+              InputError("die.width: must be > 0")]
+    for err in errors:
+        back = pickle.loads(pickle.dumps(err))
+        assert type(back) is type(err) and str(back) == str(err)
+        assert vars(back) == vars(err)
+
+
+def test_a_study_reports_a_tripped_run_and_finishes_the_others(tmp_path):
+    """Through the study's process pool (:func:`pastex.study.run_missing`, as
+    the migration study and sweeps run): the huge-drive run trips its
+    watchdog, the message comes back whole, the other runs finish."""
+    import tomllib
+
+    from pastex.study import run_missing
+
+    bad = tomllib.loads(die(force=1.0e4, duration=8e-4))
+    good = tomllib.loads(die(force=1.0, duration=0.2))
+    failed = run_missing({"bad": bad, "good": good}, tmp_path, 2, "test")
+    assert list(failed) == ["bad"]
+    assert failed["bad"].startswith("watchdog (overlap)") and "Likely fix" in failed["bad"]
+    assert (tmp_path / "good" / "summary.json").is_file()
+    assert not (tmp_path / "bad" / "summary.json").exists()
