@@ -22,8 +22,10 @@ Each paste runs at ram velocities spanning 30x (the cohesive paste also at
 100x below the fastest, part "slowest"), coupled and uncoupled (the
 uncoupled baseline with its fluid tracked, ``coupling.track_fluid``), and
 coupled at three permeability scales (100x) at the fastest ram, over seeds
-1-3. Every run directory is kept and reused: an interrupted study resumes
-where it stopped (``--out`` again). Outputs in ``--out``:
+1-3; the cohesive paste's coupled rams also on 1 d pressure cells instead of
+2 d (part "cells": how much of the composition is resolution). Every run
+directory is kept and reused: an interrupted study resumes where it stopped
+(``--out`` again). Outputs in ``--out``:
 
 * ``migration_study.json``: per paste, velocity and model, the means and
   3-standard-error bands of the measures of :func:`pastex.migration.run_metrics`;
@@ -40,10 +42,10 @@ where it stopped (``--out`` again). Outputs in ``--out``:
 Usage::
 
     python examples/migration_study.py [--out runs/migration_study] [--workers 2]
-        [--seeds 1 2 3] [--pastes yield viscous] [--only extremes k_scan middle slowest]
+        [--seeds 1 2 3] [--pastes yield viscous] [--only extremes k_scan middle slowest cells]
         [--plot-only] [--table]
 
-The full study is about two hours on two cores (the slowest ram dominates);
+The full study is about four hours on two cores (the slowest ram dominates);
 its last line is one JSON object with the headline numbers.
 """
 
@@ -78,7 +80,10 @@ PASTES = {
                  "k_scan": (0.01, 0.1, 1.0),
                  "phi_scan": (0.52, 0.55, 0.58),
                  # 100x below the fastest ram: Pi ~ 0.3-0.5 where 1/60 gives 0.07
-                 "slowest": 0.005},
+                 "slowest": 0.005,
+                 # finer pressure cells (part "cells"): the 2 d cells' start-up
+                 # and first-extrudate offsets are resolution, not drainage
+                 "cells": (1.0,)},
 }
 #: ram velocities [d/time], 30x
 VELOCITIES = (0.5, 0.1, 0.5 / 30.0)
@@ -96,10 +101,11 @@ def velocities(paste: str) -> tuple[float, ...]:
 
 
 def case_data(paste: str, velocity: float, model: str, seed: int,
-              k_scale: float | None = None, phi_0: float | None = None, base=BASE) -> dict:
+              k_scale: float | None = None, phi_0: float | None = None,
+              cell_size: float | None = None, base=BASE) -> dict:
     """The case of one run as a dict (the base billet with the paste's keys;
-    ``k_scale`` and ``phi_0`` replace the paste's permeability scale and
-    billet volume fraction)."""
+    ``k_scale``, ``phi_0`` and ``cell_size`` [d] replace the paste's
+    permeability scale, billet volume fraction and pressure-cell edge)."""
     spec = PASTES[paste]
     data = merged_tables(read_toml(base), {t: spec[t] for t in ("contact", "paste", "coupling")})
     data["seed"] = int(seed)
@@ -109,23 +115,28 @@ def case_data(paste: str, velocity: float, model: str, seed: int,
         data["coupling"]["permeability_scale"] = float(k_scale)
     if phi_0 is not None:
         data["paste"]["fill_fraction"] = float(phi_0)
+    if cell_size is not None:
+        data["coupling"]["cell_size"] = float(cell_size)
     if model == "uncoupled":
         set_coupling(data, False)
     return data
 
 
-def run_name(paste, velocity, model, seed, k_scale=None, phi_0=None) -> str:
+def run_name(paste, velocity, model, seed, k_scale=None, phi_0=None, cell_size=None) -> str:
     k = "" if k_scale is None else f"_k{k_scale:g}"
     phi = "" if phi_0 is None else f"_phi{phi_0:g}"
-    return f"{paste}_v{velocity:.4g}_{model}{k}{phi}_s{seed}"
+    cell = "" if cell_size is None else f"_c{cell_size:g}"
+    return f"{paste}_v{velocity:.4g}_{model}{k}{phi}{cell}_s{seed}"
 
 
 #: parts of the study (``--only``)
-PARTS = ("extremes", "k_scan", "middle", "phi_scan", "slowest")
+PARTS = ("extremes", "k_scan", "middle", "phi_scan", "slowest", "cells")
 
 
 def part_of(run: dict) -> str:
     """Which part of the study a run belongs to (a key of :data:`PARTS`)."""
+    if run.get("cell_size") is not None:
+        return "cells"
     if run.get("k_scale") is not None:
         return "k_scan"
     if run.get("phi_0") is not None:
@@ -151,11 +162,26 @@ def plan(pastes, seeds, parts=PARTS) -> list[dict]:
                 if phi != PASTES[paste]["paste"]["fill_fraction"]:
                     runs += [dict(paste=paste, velocity=v, model="coupled", seed=seed,
                                   phi_0=phi) for v in PHI_SCAN_VELOCITIES]
+            runs += [dict(paste=paste, velocity=v, model="coupled", seed=seed, k_scale=k,
+                          cell_size=c) for (v, k), c in _cell_runs(paste)]
     # the extreme velocities first (slowest first: they dominate the wall
     # time; coupled before uncoupled), then the permeability scan, the middle
-    # velocity, the solids scan, the paste's slowest ram
+    # velocity, the solids scan, the paste's slowest ram, the finer cells
     runs.sort(key=lambda r: (PARTS.index(part_of(r)), r["velocity"], r["model"] != "coupled"))
     return [r for r in runs if part_of(r) in parts]
+
+
+def _cell_runs(paste: str) -> list:
+    """The coupled runs of part "cells": ((velocity, k_scale), cell_size) for
+    each of the paste's finer cell sizes: every velocity but the middle one at
+    the paste's own permeability, and the fastest ram at the scan's smallest
+    (the undrained limit, where what is left is the model's resolution)."""
+    spec = PASTES[paste]
+    k_min = min(spec["k_scan"])
+    pairs = [(v, None) for v in velocities(paste) if v != VELOCITIES[1]]
+    if k_min != spec["coupling"]["permeability_scale"]:
+        pairs.append((VELOCITIES[0], k_min))
+    return [(pair, c) for c in spec.get("cells", ()) for pair in pairs]
 
 
 def _comparable(case: dict) -> dict:
@@ -194,7 +220,7 @@ def aggregate(out: Path, pastes, seeds) -> dict:
                  "cavitation_pressure": spec["coupling"]["cavitation_pressure"],
                  "permeability_scale": spec["coupling"]["permeability_scale"],
                  "velocities": list(velocities(paste)),
-                 "series": {}, "k_scan": {}, "phi_scan": {}}
+                 "series": {}, "k_scan": {}, "phi_scan": {}, "cells": {}}
         for model in MODELS:
             for v in velocities(paste):
                 entry["series"][f"{model}_v{v:.4g}"] = _group(
@@ -210,8 +236,17 @@ def aggregate(out: Path, pastes, seeds) -> dict:
                 entry["phi_scan"][f"phi{phi:g}_v{v:.4g}"] = _group(
                     out, [dict(paste=paste, velocity=v, model="coupled", seed=s, phi_0=pp)
                           for s in seeds])
+        for (v, k), c in _cell_runs(paste):
+            entry["cells"][_cell_key(v, k, c)] = _group(
+                out, [dict(paste=paste, velocity=v, model="coupled", seed=s, k_scale=k,
+                           cell_size=c) for s in seeds])
         result["pastes"][paste] = entry
     return result
+
+
+def _cell_key(velocity, k_scale, cell_size) -> str:
+    k = "" if k_scale is None else f"_k{k_scale:g}"
+    return f"c{cell_size:g}_v{velocity:.4g}{k}"
 
 
 def _group(out: Path, specs) -> dict:
@@ -391,6 +426,17 @@ def plot_trends(out: Path, result: dict) -> Path:
                         marker=markers[paste], ls=":", fillstyle="left", capsize=3,
                         color=colours[paste], alpha=0.7,
                         label=f"{paste}, coupled, k scan at V = {VELOCITIES[0]:g}")
+        for c in PASTES[paste].get("cells", ()):
+            pts = [(v, entry["cells"].get(_cell_key(v, None, c), {})) for v in velocities(paste)]
+            pts = [(v, g) for v, g in pts if g.get("runs")]
+            if not pts:
+                continue
+            ys = [g["first_minus_billet"][0] for _, g in pts]
+            es = [g["first_minus_billet"][1] for _, g in pts]
+            kw = dict(marker="*", ms=9, ls="-.", capsize=3, color=colours[paste],
+                      label=f"{paste}, coupled, {c:g} d pressure cells")
+            a1.errorbar([v for v, _ in pts], ys, yerr=es, **kw)
+            a2.errorbar([g["migration_number"][0] for _, g in pts], ys, yerr=es, **kw)
     from matplotlib.ticker import NullFormatter
 
     for ax in (a1, a2):
@@ -493,6 +539,31 @@ def markdown_tables(result: dict) -> str:
                     f"{_pm(g['ram_pressure'], 2)} | {_pm(g['migration_number'], 4)} | "
                     f"{g['wall_time_s'][0] / 60:.1f} |")
             lines.append("")
+        cells = {k: g for k, g in entry.get("cells", {}).items() if g.get("runs")}
+        if cells:
+            lines += [f"**{paste}** paste, pressure-cell size (coupled; the 2 d rows are the "
+                      "tables' above):", "",
+                      "| cells [d] | V [d/time] | k scale | runs | first - phi_0 | "
+                      "last - phi_0 | start-up - phi_0 | whole extrudate - phi_0 | "
+                      "billet end - phi_0 | F(x)/F(x_0) | ram pressure | Pi | wall [min] |",
+                      "|" + "---|" * 13]
+            base = PASTES[paste]["coupling"]
+            coarse_size = read_toml(BASE)["coupling"]["cell_size"]
+            for (v, k), c in _cell_runs(paste):
+                coarse = (entry["series"].get(f"coupled_v{v:.4g}", {}) if k is None
+                          else entry["k_scan"].get(f"k{k:g}", {}))
+                for size, g in ((coarse_size, coarse),
+                                (c, cells.get(_cell_key(v, k, c), {}))):
+                    if not g.get("runs"):
+                        continue
+                    lines.append(
+                        f"| {size:g} | {v:.4g} | {base['permeability_scale'] if k is None else k:g}"
+                        f" | {g['runs']} | {_pm(g['first_minus_billet'])} | "
+                        f"{_pm(g['last_minus_billet'])} | {_pm(g['startup_minus_billet'])} | "
+                        f"{_pm(g['extrudate_minus_billet'])} | {_pm(g['billet_change'])} | "
+                        f"{_pm(g['force_rise'], 2)} | {_pm(g['ram_pressure'], 2)} | "
+                        f"{_pm(g['migration_number'], 4)} | {g['wall_time_s'][0] / 60:.1f} |")
+            lines.append("")
     return "\n".join(lines)
 
 
@@ -517,6 +588,10 @@ def headline(result: dict) -> dict:
                     line[f"{paste}_{model}_{tag}_first_minus_billet"] = g["first_minus_billet"]
                     line[f"{paste}_{model}_{tag}_force_rise"] = g["force_rise"]
                     line[f"{paste}_{model}_{tag}_ram_pressure"] = g["ram_pressure"]
+        for key, g in entry.get("cells", {}).items():
+            if g.get("runs"):
+                line[f"{paste}_coupled_{key}_first_minus_billet"] = g["first_minus_billet"]
+                line[f"{paste}_coupled_{key}_force_rise"] = g["force_rise"]
     return line
 
 
@@ -528,7 +603,8 @@ def main(argv=None) -> int:
     ap.add_argument("--pastes", nargs="+", default=list(PASTES), choices=list(PASTES))
     ap.add_argument("--only", nargs="+", default=list(PARTS), choices=PARTS,
                     help="run only these parts (the extreme velocities, the permeability "
-                         "scan, the middle velocity); the rest is aggregated if it exists")
+                         "scan, the middle velocity, the solids scan, the paste's slowest ram, "
+                         "the finer pressure cells); the rest is aggregated if it exists")
     ap.add_argument("--plot-only", action="store_true", help="aggregate and plot what exists")
     ap.add_argument("--table", action="store_true",
                     help="also print the results as Markdown tables")

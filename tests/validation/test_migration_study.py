@@ -2,7 +2,8 @@
 
 ``PASTEX_VALIDATION_OUT=runs python -m pytest -m validation
 tests/validation/test_migration_study.py`` runs (or reuses, in
-runs/migration_study) its 90 runs, about 3.5 hours on two cores; the
+runs/migration_study) its 102 runs (90 on 2 d pressure cells, the cohesive
+paste's 12 of part "cells" on 1 d cells), about four hours on two cores; the
 numbers are in docs/phase-migration.md.
 Each check is one statement of issue 11's "What it must show". The
 yield-stress statements are checked on both yield-stress billets: the dense
@@ -109,3 +110,35 @@ def test_uncoupled_baseline_has_no_drainage(study):
                 gap = s["fluid_remaining"] + s["extruded_fluid"] - s["fluid_initial"]
                 assert gap == pytest.approx(s["fluid_created_total"], rel=1e-6,
                                             abs=1e-9 * s["fluid_initial"])
+
+
+# The cohesive paste's yield-stress statements again on 1 d pressure cells
+# (part "cells" of the study): at 2 d cells the fast ram's first extrudate and
+# its start-up come out 0.01-0.03 wetter even without Darcy flow (k x 0.01),
+# a resolution offset the finer cells remove (docs/phase-migration.md).
+def _cells(mod, result, v, cell=1.0):
+    return result["pastes"]["cohesive"]["cells"][mod._cell_key(v, None, cell)]
+
+
+def test_cohesive_billet_keeps_its_composition_at_the_fastest_ram_on_finer_cells(study):
+    mod, result, out = study
+    g = _cells(mod, result, mod.VELOCITIES[0])
+    assert g["runs"] == 3
+    mean, band = g["first_minus_billet"]
+    assert abs(mean) + band <= 0.01, g["first_minus_billet"]
+
+
+def test_cohesive_billet_is_wetter_at_the_slowest_ram_on_finer_cells(study):
+    mod, result, out = study
+    g = _cells(mod, result, mod.velocities("cohesive")[-1])
+    assert g["runs"] == 3
+    mean, band = g["first_minus_billet"]
+    assert mean + band < -0.02, g["first_minus_billet"]
+
+
+def test_cohesive_billet_force_rises_more_at_the_slowest_ram_on_finer_cells(study):
+    mod, result, out = study
+    fast = _cells(mod, result, mod.VELOCITIES[0])
+    slow = _cells(mod, result, mod.velocities("cohesive")[-1])
+    assert slow["force_rise"][0] - slow["force_rise"][1] > fast["force_rise"][0] + \
+        fast["force_rise"][1], (slow["force_rise"], fast["force_rise"])
