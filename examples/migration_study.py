@@ -427,7 +427,8 @@ def plot_trends(out: Path, result: dict) -> Path:
                         color=colours[paste], alpha=0.7,
                         label=f"{paste}, coupled, k scan at V = {VELOCITIES[0]:g}")
         for c in PASTES[paste].get("cells", ()):
-            pts = [(v, entry["cells"].get(_cell_key(v, None, c), {})) for v in velocities(paste)]
+            pts = [(v, entry["cells"][_cell_key(v, k, size)])
+                   for (v, k), size in _cell_runs(paste) if size == c and k is None]
             pts = [(v, g) for v, g in pts if g.get("runs")]
             if not pts:
                 continue
@@ -501,6 +502,7 @@ def _pm(pair, digits=3) -> str:
 def markdown_tables(result: dict) -> str:
     """The study's results as Markdown tables (docs/phase-migration.md)."""
     lines = []
+    coarse_size = read_toml(BASE)["coupling"]["cell_size"]     # the study's own cells
     head = ("| V [d/time] | model | runs | first - phi_0 | last - phi_0 | start-up - phi_0 | "
             "F(x)/F(x_0) | ram pressure | Pi | gas made / liquid out | wall [min] |")
     for paste, entry in result["pastes"].items():
@@ -547,8 +549,7 @@ def markdown_tables(result: dict) -> str:
                       "last - phi_0 | start-up - phi_0 | whole extrudate - phi_0 | "
                       "billet end - phi_0 | F(x)/F(x_0) | ram pressure | Pi | wall [min] |",
                       "|" + "---|" * 13]
-            base = PASTES[paste]["coupling"]
-            coarse_size = read_toml(BASE)["coupling"]["cell_size"]
+            own_k = PASTES[paste]["coupling"]["permeability_scale"]
             for (v, k), c in _cell_runs(paste):
                 coarse = (entry["series"].get(f"coupled_v{v:.4g}", {}) if k is None
                           else entry["k_scan"].get(f"k{k:g}", {}))
@@ -557,7 +558,7 @@ def markdown_tables(result: dict) -> str:
                     if not g.get("runs"):
                         continue
                     lines.append(
-                        f"| {size:g} | {v:.4g} | {base['permeability_scale'] if k is None else k:g}"
+                        f"| {size:g} | {v:.4g} | {own_k if k is None else k:g}"
                         f" | {g['runs']} | {_pm(g['first_minus_billet'])} | "
                         f"{_pm(g['last_minus_billet'])} | {_pm(g['startup_minus_billet'])} | "
                         f"{_pm(g['extrudate_minus_billet'])} | {_pm(g['billet_change'])} | "
