@@ -210,3 +210,48 @@ def test_a_ram_outrunning_the_coupling_says_where_and_when():
     assert "from 6 d to 10 d" in message, message
     assert "step ending at 200, time 0.2" in message, message
     assert "shorten coupling.interval" in message
+
+
+def test_the_corrector_remembers_the_pressure_change_it_applied_after_the_cavitation_cap():
+    """The implicit corrector's next residual takes back half the source
+    change its last correction was to cause (A_G dp_(n-1), docs/coupling.md
+    "The corrector and the cavitation cap"). Where the corrected pressure
+    fell below the cavitation pressure and was capped, the change that acted
+    is the capped one: remembering the uncapped dp made the next step put the
+    difference back as a pressure rise (a cohesive billet at the slowest ram
+    on 1 d cells swung from -1 to +2000 and burst). On a dilating plug that
+    cavitates, whose correction is capped in some cells at some steps, the
+    remembered effect must be A_G times the applied change at every step."""
+    rng = np.random.default_rng(5)
+    x0, u = 2.0, 0.5
+    pos = jittered_lattice([x0 + 0.1, -W / 2 + 0.1, 0.0], [L + 6, W / 2 - 0.1, DEPTH], 1.1, 0.04,
+                           rng)
+    eng = frozen_bed(pos, np.ones(len(pos)), [-2, -W / 2 - 2, 0], [L + 40, W / 2 + 2, DEPTH])
+    eng.commands([f"variable pastex_vx atom {u}*(1+0.02*(x-{x0}))",
+                  "fix pastex_mv pastex_paste move variable NULL NULL NULL v_pastex_vx NULL NULL"])
+    ram = MovingBoundary(0, +1, lambda: x0 + u * c._steps * c.dt, area=W * DEPTH)
+    c = _coupler(eng, rectangle_mesh(L, W, 10, 4, origin=(0.0, -W / 2)),
+                 {"right": SeepageFace(0.0)}, scheme="implicit", interval=100, kernel_width=4.0,
+                 section={"cavitation_pressure": -1.0, "permeability_scale": 1e-3},
+                 open_boundaries=("right",), open_region=lambda x, y: x > L, moving=ram)
+    seen = {}
+    correct = c._correct
+
+    def spy(phi_k, active, p_star, p_old, source, T):
+        p, felt = correct(phi_k, active, p_star, p_old, source, T)
+        seen.update(p=p.copy(), felt=felt, p_old=np.where(active, p_old, 0.0))
+        return p, felt
+
+    c._correct = spy
+    capped = 0
+    for _ in range(30):
+        c.advance(100)
+        if not seen:
+            continue
+        capped += int((seen["p"][c.solver.active] < -1.0 - 1e-9).sum())
+        expected = seen["felt"] @ (c.pressure - seen["p_old"])
+        assert np.allclose(c._effect_prev, expected, rtol=1e-12,
+                           atol=1e-12 * np.abs(expected).max())
+        seen.clear()
+    assert capped > 0                   # the cap acted: the check above means something
+    eng.close()

@@ -770,14 +770,23 @@ class PoreCoupler:
                  for name, q in self.solver.boundary_flows(names).items()}
         darcy_out = balance["outflow"] * self.depth * T
         balance_time = time.perf_counter() - t_balance
-        applied = p_star
+        applied, felt = p_star, None
         if self.corrector is not None:
-            applied = self._correct(phi_k, active, p_star, p_old, source, T)
+            applied, felt = self._correct(phi_k, active, p_star, p_old, source, T)
         solve_time = time.perf_counter() - t0 - balance_time
         self._source_prev = np.where(active, source, 0.0)
         if self.settings.cavitation_pressure is not None:
             applied = np.maximum(applied, self.settings.cavitation_pressure)
         applied = np.where(active, applied, 0.0)
+        if felt is not None:
+            # what the correction does to the solid's source over a full
+            # interval, A_G dp, for the next step's residual: dp as applied,
+            # after the cap. With the uncapped dp, a cell the corrector
+            # wanted below p_cav was remembered as pushed harder than it was;
+            # the next step put the difference back as a pressure rise, and
+            # on a cavitating billet the swing grew from step to step
+            # (docs/coupling.md, "The corrector and the cavitation cap")
+            self._effect_prev = felt @ (applied - np.where(active, p_old, 0.0))
         self._applied = applied
         self.solver.set_pressure(applied)
         grad = self.solver.gradient()
@@ -958,9 +967,7 @@ class PoreCoupler:
                 q = unfelt(solve(np.where(active, q, 0.0)))
             residual = residual - q
         dp = solve(np.where(active, residual, 0.0))
-        # what dp does to the solid's source over a full interval (A_G dp)
-        self._effect_prev = a_felt @ dp
-        return p_old + dp
+        return p_old + dp, a_felt
 
     def _mobility_operator(self, conductance):
         """Two-point operator A_2 of the skeleton's mobility (times mu) on this step's domain.
