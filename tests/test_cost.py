@@ -7,6 +7,7 @@ mechanism, and a tiny die against its own estimate.
 
 import json
 import time
+from pathlib import Path
 
 import pytest
 
@@ -147,3 +148,29 @@ def test_a_probe_on_a_busy_machine_stores_the_figure_of_an_idle_one(tmp_path, ca
     assert busy["speed_source"] == "probe"
     # shared caches and memory still cost a little (0.83 with two runs on two cores)
     assert busy["measured_speed"] > 0.65 * idle, (busy["measured_speed"], idle)
+
+
+
+def test_finer_pressure_cells_cost_what_the_migration_billet_measured(tmp_path, monkeypatch):
+    """The coupling's cost grows with the pressure mesh: the migration
+    billet's slowest cohesive ram (seed 1, V = 0.005, 2400 time units) took
+    808 s on 1 d cells against 493 s on 2 d cells, 1.64x, run as the study
+    runs them (docs/scaling.md, "The coupling's cost"; the fixed coupled
+    factor before gave 1.05x). The estimates' ratio must be within 15% of
+    it; one model, so one speed, prices both."""
+    import importlib.util
+
+    from pastex.scenes.extrusion import pressure_cell_count, wall_time_estimate
+
+    monkeypatch.setenv("PASTEX_CACHE_DIR", str(tmp_path))       # the static speed
+    spec = importlib.util.spec_from_file_location(
+        "migration_study", Path(pastex.__file__).parent.parent / "examples" / "migration_study.py")
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    est, cells = {}, {}
+    for h in (2.0, 1.0):
+        case = load_case(study.case_data("cohesive", 0.005, "coupled", 1, cell_size=h))
+        cells[h] = pressure_cell_count(case)
+        est[h] = wall_time_estimate(case, probe=False)["estimated_wall_time_s"]
+    assert cells == {2.0: 246, 1.0: 960}          # the meshes the runs reported
+    assert est[1.0] / est[2.0] == pytest.approx(808.0 / 493.0, rel=0.15)

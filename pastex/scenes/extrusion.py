@@ -354,8 +354,15 @@ def advise_cost(case: ExtrusionCase) -> float:
 #: docs/scaling.md "Cost estimates")
 DIE_PRODUCTION_FACTOR = 0.48
 DIE_PREPARATION_FACTOR = 0.55
-#: production speed coupled over uncoupled (benchmarks/RESULTS.md, coupling overhead)
-COUPLED_FACTOR = 0.8
+#: cost of one coupling step in paste particle-steps of the uncoupled die:
+#: COUPLING_PARTICLE_STEPS per paste sphere (mapping, drag) and
+#: COUPLING_CELL_STEPS per pressure cell (the solves, cavitation's rounds
+#: included); fitted on six coupled/uncoupled pairs measured side by side
+#: (docs/scaling.md "Cost estimates": 138-960 cells, 580-1700 spheres, the
+#: coupled speed over the uncoupled one within 0.04 of each measured ratio,
+#: 0.45-0.81)
+COUPLING_PARTICLE_STEPS = 3.0
+COUPLING_CELL_STEPS = 11.5
 
 
 def wall_time_estimate(case: ExtrusionCase, plan=None, probe: bool | None = None) -> dict:
@@ -393,9 +400,33 @@ def wall_time_estimate(case: ExtrusionCase, plan=None, probe: bool | None = None
     if case.drive.kind == "ram":
         swept = case.stroke * g.barrel_width * g.depth * case.paste.fill_fraction
         n_mean = max(0.5 * n, n - 0.5 * swept / _mean_particle_volume(case.paste))
-    production = DIE_PRODUCTION_FACTOR * (COUPLED_FACTOR if case.coupling.enabled else 1.0)
-    return estimate(speed, n * (case.run.compaction_steps + _SETTLE_STEPS), n_mean * steps,
-                    DIE_PREPARATION_FACTOR, production)
+    production_steps = n_mean * steps
+    if case.coupling.enabled:
+        production_steps += coupling_particle_steps(case, n_mean, steps)
+    return estimate(speed, n * (case.run.compaction_steps + _SETTLE_STEPS), production_steps,
+                    DIE_PREPARATION_FACTOR, DIE_PRODUCTION_FACTOR)
+
+
+def pressure_cell_count(case: ExtrusionCase) -> int:
+    """Cells of the case's pressure mesh [-] (the whole die, at the coupling's cell size)."""
+    h = case.coupling.resolved_cell_size(case.die.cell_size)
+    mesh = case.die.geometry().fluid_mesh(h)
+    return int(sum(len(block.data) for block in mesh.cells if block.type in ("quad", "triangle")))
+
+
+def coupling_particle_steps(case: ExtrusionCase, particles: float, steps: int) -> float:
+    """The pressure coupling's cost over a run, in the die's paste particle-steps [-].
+
+    One coupling step every ``coupling.interval`` steps, each costing
+    :data:`COUPLING_PARTICLE_STEPS` per paste sphere and
+    :data:`COUPLING_CELL_STEPS` per pressure cell: the solve grows with the
+    mesh, not with the paste, so finer cells cost in proportion (1 d cells
+    on the migration billet run at 0.45-0.47 of the uncoupled speed, 2 d
+    cells at 0.74).
+    """
+    per_step = (COUPLING_PARTICLE_STEPS * particles
+                + COUPLING_CELL_STEPS * pressure_cell_count(case))
+    return steps / case.coupling.interval * per_step
 
 
 def advise(case: ExtrusionCase) -> dict:
