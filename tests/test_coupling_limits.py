@@ -237,8 +237,8 @@ def test_the_corrector_remembers_the_pressure_change_it_applied_after_the_cavita
     seen = {}
     correct = c._correct
 
-    def spy(phi_k, active, p_star, p_old, source, T):
-        p, felt = correct(phi_k, active, p_star, p_old, source, T)
+    def spy(phi_k, active, p_star, p_old, source, T, *rest):
+        p, felt = correct(phi_k, active, p_star, p_old, source, T, *rest)
         seen.update(p=p.copy(), felt=felt, p_old=np.where(active, p_old, 0.0))
         return p, felt
 
@@ -254,4 +254,44 @@ def test_the_corrector_remembers_the_pressure_change_it_applied_after_the_cavita
                            atol=1e-12 * np.abs(expected).max())
         seen.clear()
     assert capped > 0                   # the cap acted: the check above means something
+    eng.close()
+
+
+def test_the_corrector_s_mobility_is_the_mapped_response_of_free_spheres_to_a_uniform_gradient():
+    """The implicit corrector expects a cell's mapped solid velocity to change
+    by (T/rho_p) g / phi_eff under a pressure gradient g held for T, 1/phi_eff
+    being :meth:`PoreCoupler._response_fraction`. Measured: free spheres (no
+    contacts) of a bed that ends inside the mesh (1 d cells, 4 d kernel), pushed by the drag of a
+    uniform gradient for 50 steps; their mapped velocity change matches the
+    prediction in every cell holding solid, also the cells past the bed's end
+    that only its spheres' kernel tails reach, where 1/phi of the cell (what
+    the corrector used before) is off by more than 5x (8x in the farthest)."""
+    rng = np.random.default_rng(11)
+    pos = jittered_lattice([0.1, -W / 2 + 0.1, 0.0], [12.0, W / 2 - 0.1, DEPTH], 1.1, 0.04, rng)
+    eng = frozen_bed(pos, np.ones(len(pos)), [-2, -W / 2 - 2, 0], [L + 2, W / 2 + 2, DEPTH])
+    eng.commands(["fix pastex_nve pastex_paste nve"])
+    c = _coupler(eng, rectangle_mesh(L, W, 20, 8, origin=(0.0, -W / 2)),
+                 {"right": FixedPressure(0.0)}, scheme="implicit", kernel_width=4.0)
+    a = c._particles()
+    active = np.ones(c.map.n_cells, bool)
+    w = c._weights(a["x"], active)
+    vs = w.spread(a["volume"])
+    held = vs > 0
+    phi_cell = vs / c.map.cell_volumes
+    g = np.array([0.7, -0.2])
+    c._grad_over_phi = np.where(held[:, None], g[None, :] / np.where(held, phi_cell, 1.0)[:, None],
+                                0.0)
+    c._set_forces(a, w)
+    steps = 50
+    eng.run(steps)
+    v = eng.atoms("id", "v")
+    order = np.argsort(v["id"])
+    dv = v["v"][order[np.searchsorted(v["id"][order], a["id"])], :2]     # from rest
+    measured = w.spread(a["volume"][:, None] * dv)[held] / vs[held, None]
+    inverse = c._response_fraction(a, w, vs, active)
+    predicted = -(steps * c.dt / c.density) * inverse[held, None] * g[None, :]
+    assert np.allclose(measured, predicted, rtol=1e-9, atol=1e-12)
+    # the cells past the bed: 1/phi of the cell is far from what the spheres do
+    old = 1.0 / phi_cell[held]
+    assert (old / inverse[held]).max() > 5.0
     eng.close()

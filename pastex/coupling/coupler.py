@@ -772,7 +772,8 @@ class PoreCoupler:
         balance_time = time.perf_counter() - t_balance
         applied, felt = p_star, None
         if self.corrector is not None:
-            applied, felt = self._correct(phi_k, active, p_star, p_old, source, T)
+            applied, felt = self._correct(phi_k, active, p_star, p_old, source, T,
+                                          self._response_fraction(a, w1, vs1, active))
         solve_time = time.perf_counter() - t0 - balance_time
         self._source_prev = np.where(active, source, 0.0)
         if self.settings.cavitation_pressure is not None:
@@ -886,7 +887,25 @@ class PoreCoupler:
         made = np.where(pinned, made, 0.0) - np.where(released, gas, 0.0)
         return p, made
 
-    def _correct(self, phi_k, active, p_star, p_old, source, T):
+    def _response_fraction(self, a, w1, vs1, active):
+        """Per cell, 1/phi as the drag makes its particles respond [-].
+
+        A uniform gradient g held for T changes sphere i's velocity by
+        (T/rho_p) g sum_c w_ic/phi_c (the drag, phi_c = V_s/V_cell), and the
+        cell's mapped velocity by the solid-weighted mean of that over the
+        spheres it holds: sum_i w_ic V_i sum_c' w_ic'/phi_c' / V_s,c. In a
+        uniform paste this is 1/phi; in a cell the spheres only reach with
+        their kernels' tails (beside the ram face, at the paste's edge) it
+        is about what their own cells give, where 1/phi of the near-empty
+        cell was up to 1000 (docs/coupling.md, "The corrector's mobility").
+        Cells without solid: 0.
+        """
+        held = active & (vs1 > 0)
+        inverse = np.divide(self.map.cell_volumes, vs1, out=np.zeros_like(vs1), where=held)
+        per_sphere = w1.gather(inverse)
+        return _ratio(w1.spread(a["volume"] * per_sphere), vs1, held)
+
+    def _correct(self, phi_k, active, p_star, p_old, source, T, inverse_phi):
         """Implicit scheme: the pressure that keeps the *next* interval's motion admissible.
 
         The source s_n of the interval just ended comes from the mean solid
@@ -933,7 +952,7 @@ class PoreCoupler:
             # velocity change is not in s_n yet (a_n T = du + dg_n T/(2 rho))
             residual = residual - 0.5 * lag * np.where(active, effect, 0.0)
         k = s._solution["k"]            # this step's k(phi), already clamped
-        mobility = self.settings.mobility_factor * response / (self.density * phi_k)
+        mobility = self.settings.mobility_factor * response * inverse_phi / self.density
         n = self.map.n_cells
         zero = np.zeros(n)
         slope = -s.storage / T if self._storage_scale else zero
