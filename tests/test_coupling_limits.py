@@ -136,6 +136,29 @@ def test_moving_ram_closes_fluid_and_solid_balances():
     eng.close()
 
 
+#: the ram's (and the plug's entry) speed and start of :func:`_plug` [d/time, d]
+PLUG_U, PLUG_X0 = 0.5, 2.0
+
+
+def _plug(stretch):
+    """A plug of nearly impermeable paste (k x 1e-3) moved by a prescribed
+    stretching flow u = U (1 + a (x - x0)) behind a ram, through a channel of
+    10 x 4 cells whose exit is a seepage face; cavitation pressure -1."""
+    rng = np.random.default_rng(5)
+    x0, u = PLUG_X0, PLUG_U
+    pos = jittered_lattice([x0 + 0.1, -W / 2 + 0.1, 0.0], [L + 6, W / 2 - 0.1, DEPTH], 1.1, 0.04,
+                           rng)
+    eng = frozen_bed(pos, np.ones(len(pos)), [-2, -W / 2 - 2, 0], [L + 40, W / 2 + 2, DEPTH])
+    eng.commands([f"variable pastex_vx atom {u}*(1+{stretch}*(x-{x0}))",
+                  "fix pastex_mv pastex_paste move variable NULL NULL NULL v_pastex_vx NULL NULL"])
+    ram = MovingBoundary(0, +1, lambda: x0 + u * c._steps * c.dt, area=W * DEPTH)
+    c = _coupler(eng, rectangle_mesh(L, W, 10, 4, origin=(0.0, -W / 2)),
+                 {"right": SeepageFace(0.0)}, scheme="implicit", interval=100, kernel_width=4.0,
+                 section={"cavitation_pressure": -1.0, "permeability_scale": 1e-3},
+                 open_boundaries=("right",), open_region=lambda x, y: x > L, moving=ram)
+    return eng, c
+
+
 @pytest.mark.parametrize("stretch", [0.0, 0.02])
 def test_cavitating_paste_leaves_a_seepage_exit_with_its_liquid(stretch):
     """A dilating plug (prescribed stretching flow, div u_s = U a) of nearly
@@ -148,18 +171,8 @@ def test_cavitating_paste_leaves_a_seepage_exit_with_its_liquid(stretch):
     step 5; 0.6% for a rigid plug) at 10 and 20 cells along the channel;
     bound 3%. The vapour it carries falls short of the material's dilation.
     """
-    rng = np.random.default_rng(5)
-    x0, u = 2.0, 0.5
-    pos = jittered_lattice([x0 + 0.1, -W / 2 + 0.1, 0.0], [L + 6, W / 2 - 0.1, DEPTH], 1.1, 0.04,
-                           rng)
-    eng = frozen_bed(pos, np.ones(len(pos)), [-2, -W / 2 - 2, 0], [L + 40, W / 2 + 2, DEPTH])
-    eng.commands([f"variable pastex_vx atom {u}*(1+{stretch}*(x-{x0}))",
-                  "fix pastex_mv pastex_paste move variable NULL NULL NULL v_pastex_vx NULL NULL"])
-    ram = MovingBoundary(0, +1, lambda: x0 + u * c._steps * c.dt, area=W * DEPTH)
-    c = _coupler(eng, rectangle_mesh(L, W, 10, 4, origin=(0.0, -W / 2)),
-                 {"right": SeepageFace(0.0)}, scheme="implicit", interval=100, kernel_width=4.0,
-                 section={"cavitation_pressure": -1.0, "permeability_scale": 1e-3},
-                 open_boundaries=("right",), open_region=lambda x, y: x > L, moving=ram)
+    eng, c = _plug(stretch)
+    u = PLUG_U
     c.advance(100)
     liquid_per_solid = (c._avail - c._vs)[c.solver.active].sum() / c._vs.sum()
     c.advance(6000)
@@ -222,18 +235,7 @@ def test_the_corrector_remembers_the_pressure_change_it_applied_after_the_cavita
     on 1 d cells swung from -1 to +2000 and burst). On a dilating plug that
     cavitates, whose correction is capped in some cells at some steps, the
     remembered effect must be A_G times the applied change at every step."""
-    rng = np.random.default_rng(5)
-    x0, u = 2.0, 0.5
-    pos = jittered_lattice([x0 + 0.1, -W / 2 + 0.1, 0.0], [L + 6, W / 2 - 0.1, DEPTH], 1.1, 0.04,
-                           rng)
-    eng = frozen_bed(pos, np.ones(len(pos)), [-2, -W / 2 - 2, 0], [L + 40, W / 2 + 2, DEPTH])
-    eng.commands([f"variable pastex_vx atom {u}*(1+0.02*(x-{x0}))",
-                  "fix pastex_mv pastex_paste move variable NULL NULL NULL v_pastex_vx NULL NULL"])
-    ram = MovingBoundary(0, +1, lambda: x0 + u * c._steps * c.dt, area=W * DEPTH)
-    c = _coupler(eng, rectangle_mesh(L, W, 10, 4, origin=(0.0, -W / 2)),
-                 {"right": SeepageFace(0.0)}, scheme="implicit", interval=100, kernel_width=4.0,
-                 section={"cavitation_pressure": -1.0, "permeability_scale": 1e-3},
-                 open_boundaries=("right",), open_region=lambda x, y: x > L, moving=ram)
+    eng, c = _plug(0.02)
     seen = {}
     correct = c._correct
 
