@@ -171,6 +171,8 @@ def test_finer_pressure_cells_cost_what_the_migration_billet_measured(tmp_path, 
     for h in (2.0, 1.0):
         case = load_case(study.case_data("cohesive", 0.005, "coupled", 1, cell_size=h))
         cells[h] = pressure_cell_count(case)
+        mesh = case.die.geometry().fluid_mesh(h)
+        assert cells[h] == sum(len(b.data) for b in mesh.cells if b.type == "quad")
         est[h] = wall_time_estimate(case, probe=False)["estimated_wall_time_s"]
     assert cells == {2.0: 246, 1.0: 960}          # the meshes the runs reported
     assert est[1.0] / est[2.0] == pytest.approx(808.0 / 493.0, rel=0.15)

@@ -408,10 +408,22 @@ def wall_time_estimate(case: ExtrusionCase, plan=None, probe: bool | None = None
 
 
 def pressure_cell_count(case: ExtrusionCase) -> int:
-    """Cells of the case's pressure mesh [-] (the whole die, at the coupling's cell size)."""
+    """Cells of the case's pressure mesh [-] (the whole die, at the coupling's cell size).
+
+    Counted as :func:`pastex.geometries.die_mesh.square_entry_die_mesh` lays
+    them out (each straight segment ceil(length / h) cells), without building
+    the mesh: advise prices a case before its size is refused.
+    """
+    from pastex.geometries.die_mesh import segment_cells
+
     h = case.coupling.resolved_cell_size(case.die.cell_size)
-    mesh = case.die.geometry().fluid_mesh(h)
-    return int(sum(len(block.data) for block in mesh.cells if block.type in ("quad", "triangle")))
+    g = case.die.geometry()
+
+    def n(length):
+        return segment_cells(length, h) if length > 0 else 0
+
+    across = 2 * n(0.5 * (g.barrel_width - g.die_width)) + n(g.die_width)
+    return int(n(g.barrel_length) * across + n(g.die_length) * n(g.die_width))
 
 
 def coupling_particle_steps(case: ExtrusionCase, particles: float, steps: int) -> float:
