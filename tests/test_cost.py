@@ -150,7 +150,6 @@ def test_a_probe_on_a_busy_machine_stores_the_figure_of_an_idle_one(tmp_path, ca
     assert busy["measured_speed"] > 0.65 * idle, (busy["measured_speed"], idle)
 
 
-
 def test_finer_pressure_cells_cost_what_the_migration_billet_measured(tmp_path, monkeypatch):
     """The coupling's cost grows with the pressure mesh: the migration
     billet's slowest cohesive ram (seed 1, V = 0.005, 2400 time units) took
