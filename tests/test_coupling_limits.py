@@ -239,8 +239,8 @@ def test_the_corrector_remembers_the_pressure_change_it_applied_after_the_cavita
     seen = {}
     correct = c._correct
 
-    def spy(phi_k, active, p_star, p_old, source, T, *rest):
-        p, felt = correct(phi_k, active, p_star, p_old, source, T, *rest)
+    def spy(inverse_phi, active, p_star, p_old, source, T):
+        p, felt = correct(inverse_phi, active, p_star, p_old, source, T)
         seen.update(p=p.copy(), felt=felt, p_old=np.where(active, p_old, 0.0))
         return p, felt
 

@@ -772,8 +772,8 @@ class PoreCoupler:
         balance_time = time.perf_counter() - t_balance
         applied, felt = p_star, None
         if self.corrector is not None:
-            applied, felt = self._correct(phi_k, active, p_star, p_old, source, T,
-                                          self._response_fraction(a, w1, vs1, active))
+            applied, felt = self._correct(self._response_fraction(a, w1, vs1, active),
+                                          active, p_star, p_old, source, T)
         solve_time = time.perf_counter() - t0 - balance_time
         self._source_prev = np.where(active, source, 0.0)
         if self.settings.cavitation_pressure is not None:
@@ -905,7 +905,7 @@ class PoreCoupler:
         per_sphere = w1.gather(inverse)
         return _ratio(w1.spread(a["volume"] * per_sphere), vs1, held)
 
-    def _correct(self, phi_k, active, p_star, p_old, source, T, inverse_phi):
+    def _correct(self, inverse_phi, active, p_star, p_old, source, T):
         """Implicit scheme: the pressure that keeps the *next* interval's motion admissible.
 
         The source s_n of the interval just ended comes from the mean solid
@@ -917,7 +917,9 @@ class PoreCoupler:
             A_k p + A_2 (p - p_old) + D_m p_old = A_k p* + V (s_pred - s_n),
 
         A_k the Darcy operator (two-point, k/mu), M = T/(rho_p phi) the
-        velocity a pressure gradient held for T gives a particle and A_2 the
+        velocity a pressure gradient held for T gives a particle (1/phi as
+        the drag makes the cell's spheres feel it: ``inverse_phi``, from
+        :meth:`_response_fraction`) and A_2 the
         two-point operator of M: the particles' expected response. A_G =
         sum_j G_j^T V M G_j is the part of it they can feel through the
         Green-Gauss gradient the drag uses (:mod:`pastex.coupling.mobility`)
@@ -938,6 +940,9 @@ class PoreCoupler:
 
         docs/coupling.md: without the prediction the particles' inertia makes
         the correction overshoot, growing by sqrt(2) a step.
+
+        Returns the corrected pressure (before the cavitation cap) and A_G,
+        through which the caller remembers the change it applies.
         """
         s = self.solver                 # its domain and ram face are this step's already
         p_old = np.where(active, p_old, 0.0)
