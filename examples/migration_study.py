@@ -23,7 +23,9 @@ Each paste runs at ram velocities spanning 30x (the cohesive paste also at
 uncoupled baseline with its fluid tracked, ``coupling.track_fluid``), and
 coupled at three permeability scales (100x) at the fastest ram, over seeds
 1-3; the cohesive paste's coupled rams also on 1 d pressure cells instead of
-2 d (part "cells": how much of the composition is resolution). Every run
+2 d (part "cells": how much of the composition is resolution), and there with
+a liquid that holds a suction of 10 before it cavitates instead of 1 (part
+"tension": the fast ram's dilation is then held undrained). Every run
 directory is kept and reused: an interrupted study resumes where it stopped
 (``--out`` again). Outputs in ``--out``:
 
@@ -42,7 +44,8 @@ directory is kept and reused: an interrupted study resumes where it stopped
 Usage::
 
     python examples/migration_study.py [--out runs/migration_study] [--workers 2]
-        [--seeds 1 2 3] [--pastes yield viscous] [--only extremes k_scan middle slowest cells]
+        [--seeds 1 2 3] [--pastes yield viscous]
+        [--only extremes k_scan middle phi_scan slowest cells tension]
         [--plot-only] [--table]
 
 The full study is about four hours on two cores (the slowest ram dominates);
@@ -83,7 +86,11 @@ PASTES = {
                  "slowest": 0.005,
                  # finer pressure cells (part "cells"): the 2 d cells' start-up
                  # and first-extrudate offsets are resolution, not drainage
-                 "cells": (1.0,)},
+                 "cells": (1.0,),
+                 # part "tension": the liquid holds a suction of 10 before it
+                 # cavitates (a tenth of -1's vapour at the fast ram), on 1 d
+                 # cells, at the fastest and slowest rams
+                 "tension": {"cavitation_pressure": -10.0, "cell_size": 1.0}},
 }
 #: ram velocities [d/time], 30x
 VELOCITIES = (0.5, 0.1, 0.5 / 30.0)
@@ -102,10 +109,12 @@ def velocities(paste: str) -> tuple[float, ...]:
 
 def case_data(paste: str, velocity: float, model: str, seed: int,
               k_scale: float | None = None, phi_0: float | None = None,
-              cell_size: float | None = None, base=BASE) -> dict:
+              cell_size: float | None = None, cavitation: float | None = None,
+              base=BASE) -> dict:
     """The case of one run as a dict (the base billet with the paste's keys;
-    ``k_scale``, ``phi_0`` and ``cell_size`` [d] replace the paste's
-    permeability scale, billet volume fraction and pressure-cell edge)."""
+    ``k_scale``, ``phi_0``, ``cell_size`` [d] and ``cavitation`` [kn/d]
+    replace the paste's permeability scale, billet volume fraction,
+    pressure-cell edge and cavitation pressure)."""
     spec = PASTES[paste]
     data = merged_tables(read_toml(base), {t: spec[t] for t in ("contact", "paste", "coupling")})
     data["seed"] = int(seed)
@@ -117,24 +126,31 @@ def case_data(paste: str, velocity: float, model: str, seed: int,
         data["paste"]["fill_fraction"] = float(phi_0)
     if cell_size is not None:
         data["coupling"]["cell_size"] = float(cell_size)
+    if cavitation is not None:
+        data["coupling"]["cavitation_pressure"] = float(cavitation)
+        data["title"] += f", cavitation at {cavitation:g}"
     if model == "uncoupled":
         set_coupling(data, False)
     return data
 
 
-def run_name(paste, velocity, model, seed, k_scale=None, phi_0=None, cell_size=None) -> str:
+def run_name(paste, velocity, model, seed, k_scale=None, phi_0=None, cell_size=None,
+             cavitation=None) -> str:
     k = "" if k_scale is None else f"_k{k_scale:g}"
     phi = "" if phi_0 is None else f"_phi{phi_0:g}"
     cell = "" if cell_size is None else f"_c{cell_size:g}"
-    return f"{paste}_v{velocity:.4g}_{model}{k}{phi}{cell}_s{seed}"
+    cav = "" if cavitation is None else f"_cav{cavitation:g}"
+    return f"{paste}_v{velocity:.4g}_{model}{k}{phi}{cell}{cav}_s{seed}"
 
 
 #: parts of the study (``--only``)
-PARTS = ("extremes", "k_scan", "middle", "phi_scan", "slowest", "cells")
+PARTS = ("extremes", "k_scan", "middle", "phi_scan", "slowest", "cells", "tension")
 
 
 def part_of(run: dict) -> str:
     """Which part of the study a run belongs to (a key of :data:`PARTS`)."""
+    if run.get("cavitation") is not None:
+        return "tension"
     if run.get("cell_size") is not None:
         return "cells"
     if run.get("k_scale") is not None:
@@ -164,9 +180,12 @@ def plan(pastes, seeds, parts=PARTS) -> list[dict]:
                                   phi_0=phi) for v in PHI_SCAN_VELOCITIES]
             runs += [dict(paste=paste, velocity=v, model="coupled", seed=seed, k_scale=k,
                           cell_size=c) for (v, k), c in _cell_runs(paste)]
+            runs += [dict(paste=paste, model="coupled", seed=seed, **t)
+                     for t in _tension_runs(paste)]
     # the extreme velocities first (slowest first: they dominate the wall
     # time; coupled before uncoupled), then the permeability scan, the middle
-    # velocity, the solids scan, the paste's slowest ram, the finer cells
+    # velocity, the solids scan, the paste's slowest ram, the finer cells,
+    # the stronger liquid
     runs.sort(key=lambda r: (PARTS.index(part_of(r)), r["velocity"], r["model"] != "coupled"))
     return [r for r in runs if part_of(r) in parts]
 
@@ -182,6 +201,22 @@ def _cell_runs(paste: str) -> list:
     if k_min != spec["coupling"]["permeability_scale"]:
         pairs.append((VELOCITIES[0], k_min))
     return [(pair, c) for c in spec.get("cells", ()) for pair in pairs]
+
+
+def _tension_runs(paste: str) -> list[dict]:
+    """The keys of part "tension" (beside paste, model and seed): the fastest
+    and slowest rams with the paste's ``tension`` cavitation pressure and
+    cell size, if it has one."""
+    spec = PASTES[paste].get("tension")
+    if spec is None:
+        return []
+    return [dict(velocity=v, cell_size=spec["cell_size"],
+                 cavitation=spec["cavitation_pressure"])
+            for v in (velocities(paste)[0], velocities(paste)[-1])]
+
+
+def _tension_key(velocity, cell_size, cavitation) -> str:
+    return f"cav{cavitation:g}_c{cell_size:g}_v{velocity:.4g}"
 
 
 def _comparable(case: dict) -> dict:
@@ -220,7 +255,7 @@ def aggregate(out: Path, pastes, seeds) -> dict:
                  "cavitation_pressure": spec["coupling"]["cavitation_pressure"],
                  "permeability_scale": spec["coupling"]["permeability_scale"],
                  "velocities": list(velocities(paste)),
-                 "series": {}, "k_scan": {}, "phi_scan": {}, "cells": {}}
+                 "series": {}, "k_scan": {}, "phi_scan": {}, "cells": {}, "tension": {}}
         for model in MODELS:
             for v in velocities(paste):
                 entry["series"][f"{model}_v{v:.4g}"] = _group(
@@ -240,6 +275,9 @@ def aggregate(out: Path, pastes, seeds) -> dict:
             entry["cells"][_cell_key(v, k, c)] = _group(
                 out, [dict(paste=paste, velocity=v, model="coupled", seed=s, k_scale=k,
                            cell_size=c) for s in seeds])
+        for t in _tension_runs(paste):
+            entry["tension"][_tension_key(**t)] = _group(
+                out, [dict(paste=paste, model="coupled", seed=s, **t) for s in seeds])
         result["pastes"][paste] = entry
     return result
 
@@ -557,15 +595,38 @@ def markdown_tables(result: dict) -> str:
                                 (c, cells.get(_cell_key(v, k, c), {}))):
                     if not g.get("runs"):
                         continue
-                    lines.append(
-                        f"| {size:g} | {v:.4g} | {own_k if k is None else k:g}"
-                        f" | {g['runs']} | {_pm(g['first_minus_billet'])} | "
-                        f"{_pm(g['last_minus_billet'])} | {_pm(g['startup_minus_billet'])} | "
-                        f"{_pm(g['extrudate_minus_billet'])} | {_pm(g['billet_change'])} | "
-                        f"{_pm(g['force_rise'], 2)} | {_pm(g['ram_pressure'], 2)} | "
-                        f"{_pm(g['migration_number'], 4)} | {g['wall_time_s'][0] / 60:.1f} |")
+                    lines.append(f"| {size:g} | {v:.4g} | {own_k if k is None else k:g}"
+                                 + _detail_cells(g))
+            lines.append("")
+        tension = {k: g for k, g in entry.get("tension", {}).items() if g.get("runs")}
+        if tension:
+            lines += [f"**{paste}** paste, cavitation pressure (coupled; the "
+                      f"{entry['cavitation_pressure']:g} rows are the pressure-cell table's):",
+                      "", "| cavitation | cells [d] | V [d/time] | runs | first - phi_0 | "
+                      "last - phi_0 | start-up - phi_0 | whole extrudate - phi_0 | "
+                      "billet end - phi_0 | F(x)/F(x_0) | ram pressure | Pi | "
+                      "gas made / liquid out | wall [min] |", "|" + "---|" * 14]
+            for t in _tension_runs(paste):
+                v, c = t["velocity"], t["cell_size"]
+                own = cells.get(_cell_key(v, None, c), {})
+                for cav, g in ((entry["cavitation_pressure"], own),
+                               (t["cavitation"], tension.get(_tension_key(**t), {}))):
+                    if g.get("runs"):
+                        lines.append(f"| {cav:g} | {c:g} | {v:.4g}"
+                                     + _detail_cells(g, gas=True))
             lines.append("")
     return "\n".join(lines)
+
+
+def _detail_cells(g: dict, gas: bool = False) -> str:
+    """The measure cells of one row of the pressure-cell and cavitation tables,
+    from the run count on."""
+    cav = f"{_pm(g['cavitated_share'], 2)} | " if gas else ""
+    return (f" | {g['runs']} | {_pm(g['first_minus_billet'])} | "
+            f"{_pm(g['last_minus_billet'])} | {_pm(g['startup_minus_billet'])} | "
+            f"{_pm(g['extrudate_minus_billet'])} | {_pm(g['billet_change'])} | "
+            f"{_pm(g['force_rise'], 2)} | {_pm(g['ram_pressure'], 2)} | "
+            f"{_pm(g['migration_number'], 4)} | {cav}{g['wall_time_s'][0] / 60:.1f} |")
 
 
 def _first(entry, key):
@@ -589,7 +650,8 @@ def headline(result: dict) -> dict:
                     line[f"{paste}_{model}_{tag}_first_minus_billet"] = g["first_minus_billet"]
                     line[f"{paste}_{model}_{tag}_force_rise"] = g["force_rise"]
                     line[f"{paste}_{model}_{tag}_ram_pressure"] = g["ram_pressure"]
-        for key, g in entry.get("cells", {}).items():
+        extra = {**entry.get("cells", {}), **entry.get("tension", {})}
+        for key, g in extra.items():
             if g.get("runs"):
                 line[f"{paste}_coupled_{key}_first_minus_billet"] = g["first_minus_billet"]
                 line[f"{paste}_coupled_{key}_force_rise"] = g["force_rise"]
@@ -605,7 +667,8 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="+", default=list(PARTS), choices=PARTS,
                     help="run only these parts (the extreme velocities, the permeability "
                          "scan, the middle velocity, the solids scan, the paste's slowest ram, "
-                         "the finer pressure cells); the rest is aggregated if it exists")
+                         "the finer pressure cells, the liquid holding more suction); the "
+                         "rest is aggregated if it exists")
     ap.add_argument("--plot-only", action="store_true", help="aggregate and plot what exists")
     ap.add_argument("--table", action="store_true",
                     help="also print the results as Markdown tables")

@@ -142,3 +142,45 @@ def test_cohesive_billet_force_rises_more_at_the_slowest_ram_on_finer_cells(stud
     slow = _cells(mod, result, mod.velocities("cohesive")[-1])
     assert slow["force_rise"][0] - slow["force_rise"][1] > fast["force_rise"][0] + \
         fast["force_rise"][1], (slow["force_rise"], fast["force_rise"])
+
+
+# The cohesive paste's yield-stress statements with a liquid that holds a
+# suction of 10 before it cavitates (part "tension", 1 d cells, six seeds): at
+# the study's -1 the fast ram's paste dilates in the die and a fifth of the
+# pore space it opens fills with vapour, so its first extrudate comes out
+# drier in liquid (docs/phase-migration.md, "A liquid that holds more suction").
+TENSION_SEEDS = (1, 2, 3, 4, 5, 6)
+
+
+@pytest.fixture(scope="module")
+def tension(tmp_path_factory):
+    mod = _study()
+    root = Path(os.environ.get("PASTEX_VALIDATION_OUT", tmp_path_factory.mktemp("v")))
+    out = root / "migration_study"
+    args = ["--out", str(out), "--workers", "2", "--pastes", "cohesive", "--only", "tension",
+            "--seeds", *map(str, TENSION_SEEDS)]
+    assert mod.main(args) == 0
+    result = mod.aggregate(out, ["cohesive"], TENSION_SEEDS)
+    fast, slow = (result["pastes"]["cohesive"]["tension"][mod._tension_key(**t)]
+                  for t in mod._tension_runs("cohesive"))
+    assert fast["runs"] == slow["runs"] == len(TENSION_SEEDS)
+    return fast, slow
+
+
+def test_cohesive_billet_with_a_stronger_liquid_keeps_its_composition_at_the_fastest_ram(
+        tension):
+    fast, _ = tension
+    mean, band = fast["first_minus_billet"]
+    assert abs(mean) + band <= 0.01, fast["first_minus_billet"]
+
+
+def test_cohesive_billet_with_a_stronger_liquid_is_wetter_at_the_slowest_ram(tension):
+    _, slow = tension
+    mean, band = slow["first_minus_billet"]
+    assert mean + band < -0.02, slow["first_minus_billet"]
+
+
+def test_cohesive_billet_with_a_stronger_liquid_force_rises_more_at_the_slowest_ram(tension):
+    fast, slow = tension
+    assert slow["force_rise"][0] - slow["force_rise"][1] > fast["force_rise"][0] + \
+        fast["force_rise"][1], (slow["force_rise"], fast["force_rise"])
