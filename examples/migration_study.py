@@ -464,16 +464,23 @@ def plot_trends(out: Path, result: dict) -> Path:
                         marker=markers[paste], ls=":", fillstyle="left", capsize=3,
                         color=colours[paste], alpha=0.7,
                         label=f"{paste}, coupled, k scan at V = {VELOCITIES[0]:g}")
-        for c in PASTES[paste].get("cells", ()):
-            pts = [(v, entry["cells"][_cell_key(v, k, size)])
-                   for (v, k), size in _cell_runs(paste) if size == c and k is None]
+        extra = [(f"{paste}, coupled, {c:g} d pressure cells", "*", "-.",
+                  [(v, entry["cells"][_cell_key(v, k, size)])
+                   for (v, k), size in _cell_runs(paste) if size == c and k is None])
+                 for c in PASTES[paste].get("cells", ())]
+        runs = _tension_runs(paste)
+        if runs:
+            extra.append((f"{paste}, coupled, {runs[0]['cell_size']:g} d cells, cavitation at "
+                          f"{runs[0]['cavitation']:g}", "P", ":",
+                          [(t["velocity"], entry["tension"][_tension_key(**t)]) for t in runs]))
+        for label, marker, line, pts in extra:
             pts = [(v, g) for v, g in pts if g.get("runs")]
             if not pts:
                 continue
             ys = [g["first_minus_billet"][0] for _, g in pts]
             es = [g["first_minus_billet"][1] for _, g in pts]
-            kw = dict(marker="*", ms=9, ls="-.", capsize=3, color=colours[paste],
-                      label=f"{paste}, coupled, {c:g} d pressure cells")
+            kw = dict(marker=marker, ms=9, ls=line, capsize=3, color=colours[paste],
+                      label=label)
             a1.errorbar([v for v, _ in pts], ys, yerr=es, **kw)
             a2.errorbar([g["migration_number"][0] for _, g in pts], ys, yerr=es, **kw)
     from matplotlib.ticker import NullFormatter
