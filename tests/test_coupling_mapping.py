@@ -82,6 +82,42 @@ def test_inactive_cells_hand_their_share_to_active_ones(die):
     assert w.matrix.toarray()[~active].sum() == 0.0
 
 
+def test_the_wall_scale_cap_keeps_every_sphere_in_front_of_the_ram_whole(die):
+    # spheres in front of the ram face (centres up to half a cell inside the
+    # inactive cells behind the first active one), also in the barrel's
+    # corners with the centre on the side wall: their whole volume is mapped
+    g, km = die
+    h0 = 0.5 * g.barrel_width
+    rng = np.random.default_rng(11)
+    for face in rng.uniform(2.0, 20.0, 40):
+        active = km.centers[:, 0] > face
+        pts = np.column_stack([rng.uniform(face, face + 2.0, 200), rng.uniform(-h0, h0, 200)])
+        pts[:40, 1] = np.where(pts[:40, 1] > 0, h0, -h0)
+        pts[:20, 0] = face
+        for native in (True, False):
+            share = km.weights(pts, active=active, native=native).share_in_domain()
+            assert np.allclose(share, 1.0, rtol=0, atol=1e-12)
+
+
+def test_a_sphere_outside_the_die_comes_into_the_mesh_gradually(die):
+    # an extruded sphere that wandered back beside the die land's outer wall
+    # (centre in the wall region): as it approaches the wall its kernel's tail
+    # reaches the die land's cells; its mapped share grows from nothing
+    # instead of jumping to the whole sphere the moment the tail touches
+    # (the jump made pressure bursts of 1000 in two migration runs)
+    g, km = die
+    half = 0.5 * g.die_width
+    y = np.linspace(half + 1.3, half + 0.5, 161)
+    pts = np.column_stack([np.full(len(y), g.x_exit - 3.0), y])
+    for native in (True, False):
+        w = km.weights(pts, native=native)
+        share = w.share_in_domain()
+        far = y >= half + km.half_width
+        assert np.all(share[far] == 0.0) and np.all(w.unmapped[far])
+        assert np.abs(np.diff(share)).max() < 0.05         # 0.005 d steps
+        assert np.all(np.diff(share) >= -1e-12) and share[-1] > 0.5
+
+
 def test_an_open_feed_zone_holds_none_of_its_paste_in_the_domain(die):
     # the force drive's feed: inactive cells behind x = 6 are open, the walls
     # beside them too, so a particle's share in the domain is the hat's CDF

@@ -67,6 +67,28 @@ def hat_cdf(u):
     return np.where(u <= 0.0, 0.5 * (1.0 + u) ** 2, 1.0 - 0.5 * (1.0 - u) ** 2)
 
 
+def _max_wall_scale(x_nodes, y_nodes, half_width) -> float:
+    """The largest factor by which a particle's kept kernel weights are scaled
+    up for the mass its kernel puts on walls (:meth:`KernelMap.weights`).
+
+    Every particle inside the paste keeps at least s1 / 2 of its kernel on
+    cells: its centre lies at most half a cell behind the first active cell
+    (by the ram face; the inactive cells behind it are walls), which leaves
+    s1 = (1 - h / 2b)^2 / 2 on that axis, and on the side of a wall it keeps
+    at least half along the other. The bound 2 / s1 is therefore never reached
+    by such a particle, whose mass is conserved exactly; it caps the factor
+    for a particle *outside* the mesh (an extruded sphere that wandered back
+    beside the die's outer wall) whose kernel's tail reaches a cell, which the
+    unbounded factor would otherwise put into that cell whole, in one step,
+    the moment the tail touches it (docs/coupling.md, "Particles outside the
+    mesh"). Infinite (no cap) if the kernel is too narrow for the bound
+    (b <= h / 2).
+    """
+    h = max(float(np.diff(x_nodes).max()), float(np.diff(y_nodes).max()))
+    s1 = 0.5 * (1.0 - min(1.0, 0.5 * h / half_width)) ** 2
+    return 2.0 / s1 if s1 > 0.0 else math.inf
+
+
 def _tensor_structure(mesh):
     """Node coordinates, (ix, iy) -> cell table and cell boxes of a quad mesh."""
     block = mesh.cells[0]
@@ -207,6 +229,7 @@ class KernelMap:
         nearest = table[jx[:, None], jy[None, :]]
         self._wall_nearest = np.where(ext == _WALL, nearest, -1)
         self._slot_cache = None
+        self.max_scale = _max_wall_scale(self.x_nodes, self.y_nodes, self.half_width)
         #: entries per particle along x and y: the most intervals a support
         #: of 2 b can touch (the compiled kernel writes this many per particle)
         self._m = (_max_touched(self._ex, self.half_width), _max_touched(self._ey, self.half_width))
@@ -258,8 +281,10 @@ class KernelMap:
         # wall mass stays in the domain: scale the kept weights up to the
         # particle's share that has not left through an open boundary
         w_stay = wx.sum(axis=1) * wy.sum(axis=1) - np.where(slot == _OPEN, w, 0.0).sum(axis=1)
+        # (at most max_scale: a sphere outside the mesh whose kernel's tail
+        # touches a cell brings its mass in gradually, not all at once)
         with np.errstate(divide="ignore", invalid="ignore"):
-            scale = np.where(w_keep > 0, w_stay / w_keep, 0.0)
+            scale = np.where(w_keep > 0, np.minimum(w_stay / w_keep, self.max_scale), 0.0)
         # one column per particle with a fixed number of entries (zeros where
         # the kernel left the cells): CSC straight from the arrays, no sort
         w_kept *= scale[:, None]
@@ -282,7 +307,7 @@ class KernelMap:
         slots = np.ascontiguousarray(slots, dtype=np.int64)
         status = native_library().pastex_kernel_weights(
             n, x, y, self._ex, len(self._ex), self._ey, len(self._ey), slots,
-            self.half_width, mx, my, rows, data, kept, stay)
+            self.half_width, self.max_scale, mx, my, rows, data, kept, stay)
         if status == 1:
             raise InputError(f"kernel_width = {self.kernel_width:g} d spans more than 64 "
                              "cells: enlarge the cells")

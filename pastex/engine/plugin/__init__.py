@@ -285,5 +285,5 @@ def native_library():
     n = ctypes.c_int64
     lib.pastex_kernel_weights.restype = ctypes.c_int
     lib.pastex_kernel_weights.argtypes = [n, f64, f64, f64, n, f64, n, i64, ctypes.c_double,
-                                          n, n, i64, f64, f64, f64]
+                                          ctypes.c_double, n, n, i64, f64, f64, f64]
     return lib

@@ -11,7 +11,8 @@
        F(u) = (1 + u)^2 / 2 (-1 <= u <= 0),  1 - (1 - u)^2 / 2 (0 <= u <= 1),
 
    then per slot of the extended grid: a cell index (kept), WALL (the mass
-   stays: the kept weights are scaled up) or OPEN (the mass has left).
+   stays: the kept weights are scaled up, by at most max_scale) or OPEN
+   (the mass has left).
    Every particle gets exactly mx * my entries (zeros where the kernel
    left the grid), so the output is a CSC matrix with a fixed column length.
 ------------------------------------------------------------------------- */
@@ -63,6 +64,7 @@ extern "C" {
    slots         (nex - 1) x (ney - 1) slot table, row-major in x: cell
                  index >= 0, -1 wall (or inactive cell), -2 open boundary
    b             kernel half-width [length]
+   max_scale     largest factor the kept weights are scaled up by
    mx, my        entries per particle along x and y
    rows, data    out: (n * mx * my) cell index and weight per entry
    kept, stay    out: (n) kept weight before scaling, share not lost
@@ -71,7 +73,7 @@ extern "C" {
 int pastex_kernel_weights(std::int64_t n, const double *x, const double *y,
                           const double *ex, std::int64_t nex, const double *ey,
                           std::int64_t ney, const std::int64_t *slots, double b,
-                          std::int64_t mx, std::int64_t my, std::int64_t *rows,
+                          double max_scale, std::int64_t mx, std::int64_t my, std::int64_t *rows,
                           double *data, double *kept, double *stay)
 {
   constexpr std::int64_t MAXW = 64;
@@ -108,7 +110,7 @@ int pastex_kernel_weights(std::int64_t n, const double *x, const double *y,
       }
     }
     const double share = sx * sy - w_open;
-    const double scale = w_keep > 0.0 ? share / w_keep : 0.0;
+    const double scale = w_keep > 0.0 ? std::min(share / w_keep, max_scale) : 0.0;
     for (std::int64_t k = 0; k < m; ++k) d[k] *= scale;
     kept[i] = w_keep;
     stay[i] = share;
