@@ -48,7 +48,7 @@ Usage::
         [--only extremes k_scan middle phi_scan slowest cells tension]
         [--plot-only] [--table]
 
-The full study is about four hours on two cores (the slowest ram dominates);
+The full study is about five hours on two cores (the slowest ram dominates);
 its last line is one JSON object with the headline numbers.
 """
 
@@ -88,7 +88,7 @@ PASTES = {
                  # and first-extrudate offsets are resolution, not drainage
                  "cells": (1.0,),
                  # part "tension": the liquid holds a suction of 10 before it
-                 # cavitates (a tenth of -1's vapour at the fast ram), on 1 d
+                 # cavitates (-1's vapour at the fast ram falls 13x), on 1 d
                  # cells, at the fastest and slowest rams
                  "tension": {"cavitation_pressure": -10.0, "cell_size": 1.0}},
 }

@@ -2,8 +2,9 @@
 
 ``PASTEX_VALIDATION_OUT=runs python -m pytest -m validation
 tests/validation/test_migration_study.py`` runs (or reuses, in
-runs/migration_study) its 102 runs (90 on 2 d pressure cells, the cohesive
-paste's 12 of part "cells" on 1 d cells), about four hours on two cores; the
+runs/migration_study) its 108 runs (90 on 2 d pressure cells, the cohesive
+paste's 12 of part "cells" and 6 of part "tension" on 1 d cells; part
+"tension" with seeds 4-6 too, 6 more), about five hours on two cores; the
 numbers are in docs/phase-migration.md.
 Each check is one statement of issue 11's "What it must show". The
 yield-stress statements are checked on both yield-stress billets: the dense
