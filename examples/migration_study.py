@@ -46,7 +46,7 @@ Usage::
     python examples/migration_study.py [--out runs/migration_study] [--workers 2]
         [--seeds 1 2 3] [--pastes yield viscous]
         [--only extremes k_scan middle phi_scan slowest cells tension]
-        [--plot-only] [--table]
+        [--velocities 0.5] [--plot-only] [--table]
 
 The full study is about five hours on two cores (the slowest ram dominates);
 its last line is one JSON object with the headline numbers.
@@ -676,6 +676,9 @@ def main(argv=None) -> int:
                          "scan, the middle velocity, the solids scan, the paste's slowest ram, "
                          "the finer pressure cells, the liquid holding more suction); the "
                          "rest is aggregated if it exists")
+    ap.add_argument("--velocities", type=float, nargs="+", default=None,
+                    help="run only these ram velocities [d/time] (to 0.1%%; e.g. more seeds "
+                         "of one ram); the rest is aggregated if it exists")
     ap.add_argument("--plot-only", action="store_true", help="aggregate and plot what exists")
     ap.add_argument("--table", action="store_true",
                     help="also print the results as Markdown tables")
@@ -683,7 +686,11 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if not args.plot_only:
-        run_all(plan(args.pastes, args.seeds, args.only), out, args.workers)
+        runs = plan(args.pastes, args.seeds, args.only)
+        if args.velocities is not None:
+            runs = [r for r in runs if any(math.isclose(r["velocity"], v, rel_tol=1e-3)
+                                           for v in args.velocities)]
+        run_all(runs, out, args.workers)
     result = aggregate(out, args.pastes, args.seeds)
     tmp = out / "migration_study.json.tmp"
     tmp.write_text(json.dumps(result, indent=1, default=float) + "\n")
