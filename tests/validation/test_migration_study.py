@@ -151,6 +151,12 @@ def test_cohesive_billet_force_rises_more_at_the_slowest_ram_on_finer_cells(stud
 # pore space it opens fills with vapour, so its first extrudate comes out
 # drier in liquid (docs/phase-migration.md, "A liquid that holds more suction").
 TENSION_SEEDS = (1, 2, 3, 4, 5, 6)
+# The fast ram's first third scatters by 0.008 (one standard deviation) from
+# seed to seed about a mean offset of +0.006, so "within 0.01" at three
+# standard errors is only resolved with tens of seeds; its runs are 2 min
+# each, so it has 36 (docs/phase-migration.md, "Thirty-six seeds of the
+# fastest ram").
+TENSION_FAST_SEEDS = tuple(range(1, 37))
 
 
 @pytest.fixture(scope="module")
@@ -158,13 +164,18 @@ def tension(tmp_path_factory):
     mod = _study()
     root = Path(os.environ.get("PASTEX_VALIDATION_OUT", tmp_path_factory.mktemp("v")))
     out = root / "migration_study"
-    args = ["--out", str(out), "--workers", "2", "--pastes", "cohesive", "--only", "tension",
-            "--seeds", *map(str, TENSION_SEEDS)]
-    assert mod.main(args) == 0
-    result = mod.aggregate(out, ["cohesive"], TENSION_SEEDS)
-    fast, slow = (result["pastes"]["cohesive"]["tension"][mod._tension_key(**t)]
-                  for t in mod._tension_runs("cohesive"))
-    assert fast["runs"] == slow["runs"] == len(TENSION_SEEDS)
+    fast_run, slow_run = mod._tension_runs("cohesive")
+    args = ["--out", str(out), "--workers", "2", "--pastes", "cohesive", "--only", "tension"]
+    assert mod.main(args + ["--seeds", *map(str, TENSION_SEEDS)]) == 0
+    assert mod.main(args + ["--velocities", repr(fast_run["velocity"]),
+                            "--seeds", *map(str, TENSION_FAST_SEEDS)]) == 0
+
+    def group(run, seeds):
+        tension = mod.aggregate(out, ["cohesive"], seeds)["pastes"]["cohesive"]["tension"]
+        return tension[mod._tension_key(**run)]
+
+    fast, slow = group(fast_run, TENSION_FAST_SEEDS), group(slow_run, TENSION_SEEDS)
+    assert fast["runs"] == len(TENSION_FAST_SEEDS) and slow["runs"] == len(TENSION_SEEDS)
     return fast, slow
 
 
