@@ -683,13 +683,19 @@ def main(argv=None) -> int:
     ap.add_argument("--table", action="store_true",
                     help="also print the results as Markdown tables")
     args = ap.parse_args(argv)
+    runs = plan(args.pastes, args.seeds, args.only)
+    if args.velocities is not None:
+        planned = sorted({r["velocity"] for r in runs})
+        unknown = [v for v in args.velocities
+                   if not any(math.isclose(p, v, rel_tol=1e-3) for p in planned)]
+        if unknown:
+            ap.error(f"--velocities: {unknown} [d/time] is not a ram velocity of the "
+                     f"parts asked for ({', '.join(f'{p:.4g}' for p in planned)})")
+        runs = [r for r in runs if any(math.isclose(r["velocity"], v, rel_tol=1e-3)
+                                       for v in args.velocities)]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if not args.plot_only:
-        runs = plan(args.pastes, args.seeds, args.only)
-        if args.velocities is not None:
-            runs = [r for r in runs if any(math.isclose(r["velocity"], v, rel_tol=1e-3)
-                                           for v in args.velocities)]
         run_all(runs, out, args.workers)
     result = aggregate(out, args.pastes, args.seeds)
     tmp = out / "migration_study.json.tmp"
