@@ -5,7 +5,7 @@ tests/validation/test_migration_study.py`` runs (or reuses, in
 runs/migration_study) its 108 runs (90 on 2 d pressure cells, the cohesive
 paste's 12 of part "cells" and 6 of part "tension" on 1 d cells; part
 "tension" with seeds 4-6 too, 6 more, and its fast ram with seeds 7-36,
-30 more, about an hour), about six hours on two cores; the
+30 more, about half an hour), about six hours on two cores; the
 numbers are in docs/phase-migration.md.
 Each check is one statement of issue 11's "What it must show". The
 yield-stress statements are checked on both yield-stress billets: the dense
