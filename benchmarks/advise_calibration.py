@@ -51,7 +51,7 @@ TRAINING = {
     "train_rheometer": ("rheometer", {"paste": {"volume_fraction": 0.50, "count": 400},
                                       "shear": {"strain": 0.6}, "seed": 3}),
     "train_channel": ("channel", {"channel": {"length": 30.0, "height": 12.0, "depth": 3.0},
-                                  "run": {"duration": 40.0, "samples": 8}, "seed": 3}),
+                                  "run": {"duration": 160.0, "samples": 16}, "seed": 3}),
 }
 
 
@@ -89,14 +89,23 @@ def measure(name: str, case: Path, workdir: Path) -> dict:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", nargs="*", default=list(SHIPPED), choices=SHIPPED)
+    ap.add_argument("--cases", nargs="*", choices=SHIPPED + tuple(TRAINING),
+                    help="shipped examples to run (default: all); with --fit, training "
+                         "cases (default: all)")
     ap.add_argument("--fit", action="store_true", help="run the training cases instead")
     args = ap.parse_args(argv)
+    pool = tuple(TRAINING) if args.fit else SHIPPED
+    names = args.cases or list(pool)
+    wrong = [n for n in names if n not in pool]
+    if wrong:
+        ap.error(f"--cases {' '.join(wrong)}: not {'a training case' if args.fit else 'shipped'}"
+                 f" (choose from {', '.join(pool)})")
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         if args.fit:
-            for name, (base, tables) in TRAINING.items():
+            for name in names:
+                base, tables = TRAINING[name]
                 seed = tables.get("seed")
                 case = work / f"{name}.toml"
                 text = derived_case(EXAMPLES / f"{base}.toml",
@@ -107,7 +116,7 @@ def main(argv=None):
                 case.write_text(text)
                 results.append(measure(name, case, work))
         else:
-            for name in args.cases:
+            for name in names:
                 results.append(measure(name, EXAMPLES / f"{name}.toml", work))
     seed_die = advise(EXAMPLES / "seed_die.toml")["estimated_wall_time_s"]
     line = {"cases": results, "max_abs_error": max(abs(r["error"]) for r in results),

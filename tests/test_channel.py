@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+import pastex
 from pastex.cli import main
 from pastex.scenes.channel import band_width, profile_measures
 
@@ -204,3 +205,24 @@ def test_every_summary_number_has_a_dimension(runs):
     assert unknown == []
     assert kind_of("axial_stress_gradient") == "stress_gradient"
     assert kind_of("mass_flow_rate") == "mass_rate"
+
+
+def test_runs_about_as_long_as_advise_estimates(runs, tmp_path, monkeypatch):
+    """advise prices the channel at the compacted paste (the ram packs the 0.55
+    fill to about phi_J(0)) and by its moving spheres (the frozen walls' own
+    pairs are excluded). The shipped example is held to 30% by
+    benchmarks/advise_calibration.py; these short CI channels, whose start-up
+    weighs more, to 50% of their wall time. A fresh calibration file: the probe
+    runs here, as on a user's first advice."""
+    from pastex.engine import plugin
+
+    for f in plugin.cache_dir().glob("*.so"):
+        (tmp_path / f.name).symlink_to(f)
+    monkeypatch.setenv("PASTEX_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("PASTEX_PROBE", "1")
+    for force, duration in zip(FORCES, (250.0, 120.0)):
+        case = tmp_path / f"f{force:g}.toml"
+        case.write_text(channel_case(force, duration))
+        estimate = pastex.advise(case)["estimated_wall_time_s"]
+        measured = runs[force][1]["wall_time_s"]
+        assert abs(estimate / measured - 1.0) < 0.5, (force, estimate, measured)

@@ -284,15 +284,15 @@ def _mean_particle_volume(p: ChannelPaste) -> float:
     return math.pi / 6 * (n1 * p.diameters[0] ** 3 + n2 * p.diameters[1] ** 3) / (n1 + n2)
 
 
-def particle_count_estimate(case: ChannelCase) -> int:
-    """Paste, wall and ram spheres [-]."""
+def particle_count_estimate(case: ChannelCase, walls: bool = True) -> int:
+    """Paste, wall and ram spheres [-] (``walls=False``: paste and ram only)."""
     c, p = case.channel, case.paste
     v = _mean_particle_volume(p)
-    walls = c.packing_fraction * c.length * c.wall_thickness * c.depth
+    slab = c.packing_fraction * c.length * c.wall_thickness * c.depth if walls else 0.0
     ram = c.packing_fraction * c.ram_thickness * c.ram_width * c.depth
     paste = p.fill_fraction * (c.length * c.width * c.depth - c.ram_thickness * c.ram_width
                                * c.depth)
-    return round((walls + ram + paste) / v)
+    return round((slab + ram + paste) / v)
 
 
 def _steps(case: ChannelCase, plan) -> tuple[int, int, int]:
@@ -328,25 +328,37 @@ def advise(case: ChannelCase) -> dict:
     }, plan.warnings)
 
 
-#: production and preparation speed of the channel over the probe's box per
-#: sphere of the estimate (paste, walls and ram; docs/scaling.md "Cost estimates")
-CHANNEL_FACTOR = 0.86
-CHANNEL_PREPARATION_FACTOR = 0.8
+#: production speed of the channel over the probe's box per moving sphere (paste
+#: and ram: the frozen walls' own pairs are excluded, they cost only where the
+#: paste touches them), and preparation speed per sphere of the whole packing
+#: the walls are cut from (docs/scaling.md "Cost estimates")
+CHANNEL_FACTOR = 0.83
+CHANNEL_PREPARATION_FACTOR = 0.69
 
 
 def wall_time_estimate(case: ChannelCase, plan, steps: int, n: int,
                        probe: bool | None = None) -> dict:
-    """Wall time of a run of ``case`` on this machine [s] (see :mod:`pastex.cost`)."""
+    """Wall time of a run of ``case`` on this machine [s] (see :mod:`pastex.cost`).
+
+    ``n`` is every sphere of the packing (the preparation grows them all); the
+    production costs the moving ones' steps.
+    """
     from pastex.cost import estimate, measured_speed
     from pastex.engine.packing import number_share
+    from pastex.rheology import jamming_fraction
 
     p = case.paste
+    # the ram compacts the loose fill towards its jamming point (the example:
+    # fill 0.55, the flow at 0.62, phi_J(0) = 0.64), and a denser paste costs
+    # more per step (the probe's box at 0.62 runs 0.75x as fast as at 0.55)
+    phi = max(p.fill_fraction, float(jamming_fraction(case.contact.friction)))
     speed = measured_speed(case.contact.model(case.channel.wall_friction),
                            case.lubrication.as_model(), p.diameters,
                            number_share(p.diameters, p.small_share, p.basis),
-                           p.fill_fraction, plan.density, plan.dt, characteristic_rate(case),
+                           phi, plan.density, plan.dt, characteristic_rate(case),
                            static=_SPEED_ESTIMATE, probe=probe)
-    return estimate(speed, n * case.run.compaction_steps, n * steps,
+    moving = particle_count_estimate(case, walls=False)
+    return estimate(speed, n * case.run.compaction_steps, moving * steps,
                     CHANNEL_PREPARATION_FACTOR, CHANNEL_FACTOR)
 
 
