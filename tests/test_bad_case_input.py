@@ -224,3 +224,21 @@ def test_sweep_out_under_a_file(tmp_path, capsys, no_simulation):
     code, _, err = cli(capsys, "sweep", sweep, "--out", tmp_path / "file" / "out", "--quiet")
     assert code == 2 and f"{str(tmp_path / 'file')!r} is a file, not a directory" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "sweep.toml"]
+
+
+def test_pressure_cell_limit_counts_the_die_mesh_exactly(monkeypatch):
+    """The die's pressure-cell limit is checked on the mesh's own count (each
+    segment ceil(length / h) cells), not an area over h^2: the limit set at the
+    small die's count passes it, one below refuses it with that count."""
+    from pastex.scenes import load_case
+    from pastex.scenes.extrusion import pressure_cell_count
+
+    mod, case = load_case("examples/coupled_small_die.toml")
+    cells = pressure_cell_count(case)
+    mesh = case.die.geometry().fluid_mesh(case.coupling.resolved_cell_size(case.die.cell_size))
+    assert cells == sum(len(b.data) for b in mesh.cells if b.type == "quad")
+    monkeypatch.setattr(limits, "MAX_PRESSURE_CELLS", cells)
+    limits.preflight(mod, case)
+    monkeypatch.setattr(limits, "MAX_PRESSURE_CELLS", cells - 1)
+    with pytest.raises(InputError, match=f"gives {cells:,} pressure cells"):
+        limits.preflight(mod, case)

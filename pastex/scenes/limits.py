@@ -196,22 +196,26 @@ def _check_pressure_cells(scene: str, case) -> None:
     if coupling is None or not (coupling.enabled or getattr(coupling, "track_fluid", False)):
         return
     if scene == "extrusion":
-        g = case.die.geometry()
+        from pastex.scenes.extrusion import pressure_cell_count
+
         h = coupling.resolved_cell_size(case.die.cell_size)
-        area = g.barrel_length * g.barrel_width + g.die_length * g.die_width
+        # counted as the die's mesh lays them out (its segments' ceil(length / h))
+        cells = pressure_cell_count(case)
+        count = f"{cells:,}"
         sizes = SIZE_KEYS["extrusion"][:-1]
     elif scene == "column":
         from pastex.scenes.column import COLUMN_CELL
 
         h = coupling.resolved_cell_size(COLUMN_CELL)
-        area = case.column.width * case.column.height
+        # (the column's mesh ends at the bed's face, known once the bed is built)
+        cells = case.column.width * case.column.height / (h * h)
+        count = f"about {cells:,.3g}"
         sizes = ("column.width", "column.height")
     else:
         return
-    cells = area / (h * h)
     if cells <= MAX_PRESSURE_CELLS:
         return
-    raise InputError(f"coupling.cell_size = {h:g} d gives about {cells:,.3g} pressure cells "
+    raise InputError(f"coupling.cell_size = {h:g} d gives {count} pressure cells "
                      f"over the fluid domain ({_listed(case, sizes)}), more than pastex solves "
                      f"({MAX_PRESSURE_CELLS:,}): raise coupling.cell_size or make the domain "
                      "smaller")
