@@ -14,6 +14,21 @@ os.environ.setdefault("PASTEX_PROBE", "0")
 
 
 @pytest.fixture
+def calibration(tmp_path, monkeypatch):
+    """A fresh calibration file with the probe on, as on a user's first advice
+    (the plugin is found again in the new directory: it is linked from the
+    usual one so that it is not compiled again)."""
+    from pastex.engine import plugin
+
+    real = plugin.cache_dir()
+    for f in real.glob("*.so"):
+        (tmp_path / f.name).symlink_to(f)
+    monkeypatch.setenv("PASTEX_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("PASTEX_PROBE", "1")
+    return tmp_path / "speed.json"
+
+
+@pytest.fixture
 def run_python():
     """Run a Python command line, under ``mpirun -np N`` when ``nprocs > 1``.
 

@@ -17,6 +17,8 @@ from pastex.cli import main
 from pastex.scenes.channel import band_width, profile_measures
 
 FORCES = (100.0, 300.0)
+#: run length of each force's CI channel [time]
+DURATIONS = (250.0, 120.0)
 
 
 def channel_case(force, duration, seed=1, **sections):
@@ -37,7 +39,7 @@ def channel_case(force, duration, seed=1, **sections):
 def runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("channel")
     out = {}
-    for force, duration in zip(FORCES, (250.0, 120.0)):
+    for force, duration in zip(FORCES, DURATIONS):
         case = tmp / f"f{force:g}.toml"
         case.write_text(channel_case(force, duration))
         run_dir = tmp / f"f{force:g}"
@@ -207,20 +209,14 @@ def test_every_summary_number_has_a_dimension(runs):
     assert kind_of("mass_flow_rate") == "mass_rate"
 
 
-def test_runs_about_as_long_as_advise_estimates(runs, tmp_path, monkeypatch):
+def test_runs_about_as_long_as_advise_estimates(runs, tmp_path, calibration):
     """advise prices the channel at the compacted paste (the ram packs the 0.55
     fill to about phi_J(0)) and by its moving spheres (the frozen walls' own
     pairs are excluded). The shipped example is held to 30% by
     benchmarks/advise_calibration.py; these short CI channels, whose start-up
     weighs more, to 50% of their wall time. A fresh calibration file: the probe
     runs here, as on a user's first advice."""
-    from pastex.engine import plugin
-
-    for f in plugin.cache_dir().glob("*.so"):
-        (tmp_path / f.name).symlink_to(f)
-    monkeypatch.setenv("PASTEX_CACHE_DIR", str(tmp_path))
-    monkeypatch.setenv("PASTEX_PROBE", "1")
-    for force, duration in zip(FORCES, (250.0, 120.0)):
+    for force, duration in zip(FORCES, DURATIONS):
         case = tmp_path / f"f{force:g}.toml"
         case.write_text(channel_case(force, duration))
         estimate = pastex.advise(case)["estimated_wall_time_s"]

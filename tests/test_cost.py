@@ -17,20 +17,6 @@ from pastex.api import load_case
 from tests.die_cases import TINY_DIE
 
 
-@pytest.fixture
-def calibration(tmp_path, monkeypatch):
-    """A fresh calibration file (the plugin is found again in the new directory:
-    it is linked from the usual one so that it is not compiled again)."""
-    from pastex.engine import plugin
-
-    real = plugin.cache_dir()
-    for f in real.glob("*.so"):
-        (tmp_path / f.name).symlink_to(f)
-    monkeypatch.setenv("PASTEX_CACHE_DIR", str(tmp_path))
-    monkeypatch.setenv("PASTEX_PROBE", "1")
-    return tmp_path / "speed.json"
-
-
 def _die(tmp_path, force=3.0, duration=5.0):
     case = tmp_path / "die.toml"
     case.write_text(TINY_DIE.format(force=force) + f"[run]\nduration = {duration}\n"
