@@ -315,14 +315,17 @@ def chart(rows: list[dict], path: Path) -> None:
         # one colour and marker per variant, the same in both panels (variants
         # of nearly one cost would hide each other's labels)
         # hollow: not every run of the variant was steady (a transient's error)
+        # and a variant of one seed has no band, so no bar: the label says so
         for i, r in enumerate(rows):
             steady = r["steady_runs"] == r["runs"]
+            notes = ([] if steady else
+                     [f"unsteady: {r['runs'] - r['steady_runs']} of {r['runs']} runs"])
+            if r["seeds"] < 2:
+                notes.append("1 seed, no bar")
             ax.errorbar(r["cost_vs_reference"], 100 * r[f"{m}_error"],
                         yerr=100 * r[f"{m}_band"], fmt="osD^v<>p*h"[i % 10], capsize=3,
                         color=f"C{i % 10}", mfc=None if steady else "none",
-                        label=r["variant"] + ("" if steady else
-                                              f" (unsteady: {r['runs'] - r['steady_runs']}"
-                                              f" of {r['runs']} runs)"))
+                        label=r["variant"] + (f" ({'; '.join(notes)})" if notes else ""))
         ax.axhspan(-5, 5, color="0.9", zorder=0, label="within 5%")
         ax.axhline(0, color="0.5", lw=0.8)
         ax.set_xscale("log")
