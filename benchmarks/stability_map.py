@@ -132,12 +132,14 @@ def plot(points, dt, rho, path):
             ax.set_ylim(0.7, 1500)
             ax.set_title(f"{s}, cell {h:g} d", fontsize=9)
             if i == len(schemes) - 1:
-                ax.set_xlabel("k / d^2")
+                ax.set_xlabel("permeability k / d^2 [-]")
             if j == 0:
                 ax.set_ylabel("coupling interval N [DEM steps]")
-    axes[0][0].legend(fontsize=7, loc="upper left")
+    # one legend for the figure, beside the title (inside a panel it hid a point)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="upper right", frameon=False)
     fig.suptitle("coupling stability on the DEM column (o stable, x unstable)", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
