@@ -1,7 +1,8 @@
 """Cost of the pore-pressure coupling: coupled against uncoupled small die.
 
 The same ram-extrusion case (``examples/coupled_small_die.toml``: W0 = 20 d,
-W = 12 d, die land 6 d, depth 2 d, billet phi_0 = 0.58) is run with ``[coupling] enabled = true`` at the default
+W = 12 d, die land 6 d, depth 2 d, billet phi_0 = 0.58) is run with
+``[coupling] enabled = true`` at the default
 coupling settings (implicit scheme, interval 20, pressure cells of the
 measurement size 1 d unless ``--cell-size`` is given) and with the coupling
 off, alternately (A B A B ...), each as a ``pastex run`` child process with

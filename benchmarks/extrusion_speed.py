@@ -109,7 +109,8 @@ def lmp_env() -> dict:
     env = dict(os.environ)
     # the lmp binary links libmpi.so.12, which the mpich wheel puts here
     lib = str(Path(sys.prefix) / "lib")
-    env["LD_LIBRARY_PATH"] = lib + (":" + env["LD_LIBRARY_PATH"] if env.get("LD_LIBRARY_PATH") else "")
+    old = env.get("LD_LIBRARY_PATH")
+    env["LD_LIBRARY_PATH"] = lib + (":" + old if old else "")
     return env
 
 
@@ -236,7 +237,7 @@ def native_input(run, data_file: Path, ave_atom: str, sub: int) -> list[str]:
         f"{h0 - 0.5:.17g} INF INF units box",
         f"variable deficit equal {target:.17g}-mass(pastex_paste,pastex_ins)/{rho:.17g}",
         f"variable nins equal ternary(v_deficit>0,floor(v_deficit/{v_mean:.17g}),0)",
-        f'print "PASTEX_COUNT $(count(pastex_paste))"',
+        'print "PASTEX_COUNT $(count(pastex_paste))"',
         "variable k loop ${nint}",
         "label pastex_interval",
         f"run {steps}",
@@ -248,9 +249,10 @@ def native_input(run, data_file: Path, ave_atom: str, sub: int) -> list[str]:
         "variable n0 equal $(atoms)",
         "variable vbx equal $(vcm(pastex_paste,x,pastex_ins))",
         "variable vby equal $(vcm(pastex_paste,y,pastex_ins))",
-        f"create_atoms 1 random ${{nins}} $(v_k+12345) pastex_fill overlap {d_large:.17g} maxtry 20 units box",
+        "create_atoms 1 random ${nins} $(v_k+12345) pastex_fill "
+        f"overlap {d_large:.17g} maxtry 20 units box",
         "group pastex_new id > ${n0}",
-        f"set group pastex_new type/fraction 2 0.5 $(v_k+777)",
+        "set group pastex_new type/fraction 2 0.5 $(v_k+777)",
         f"set group pastex_new diameter {d_small:.17g}",
         "group pastex_large type 2",
         "group pastex_new_large intersect pastex_new pastex_large",
@@ -296,8 +298,8 @@ def run_lmp(lines: list[str], work: Path, name: str, nint: int) -> dict:
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     loop = sum(float(x) for x in re.findall(r"Loop time of ([0-9.eE+-]+)", proc.stdout))
     counts = [int(x) for x in re.findall(r"PASTEX_COUNT (\d+)", proc.stdout)]
-    steps = sum(int(x) for x in re.findall(r"Loop time of [0-9.eE+-]+ on \d+ procs for (\d+) steps",
-                                          proc.stdout))
+    loops = re.findall(r"Loop time of [0-9.eE+-]+ on \d+ procs for (\d+) steps", proc.stdout)
+    steps = sum(int(x) for x in loops)
     return {"cpu_s": cpu, "wall_s": wall, "loop_s": loop, "counts": counts, "steps": steps}
 
 
@@ -406,7 +408,8 @@ def speed(args, work: Path) -> dict:
         b["particle_steps"] = (b["steps"] // args.intervals) * sum(b["counts"][:-1])
         b_runs.append(b)
         log(f"B lmp      #{rep}: {b['cpu_s']:.2f} s CPU, {b['wall_s']:.2f} s wall, "
-            f"loop {b['loop_s']:.2f} s, {b['steps']} steps, paste {b['counts'][0]} -> {b['counts'][-1]}")
+            f"loop {b['loop_s']:.2f} s, {b['steps']} steps, "
+            f"paste {b['counts'][0]} -> {b['counts'][-1]}")
         c = run_lmp(replay, work, "replay", args.intervals)
         c.update(cpu_s=c["cpu_s"] - c0["cpu_s"], wall_s=c["wall_s"] - c0["wall_s"])
         c["particle_steps"] = a_runs[0]["particle_steps"]

@@ -1,4 +1,5 @@
-"""Cost of the two ways the pore drag can reach LAMMPS: ``fix external`` pf/array against pf/callback.
+"""Cost of the two ways the pore drag can reach LAMMPS: ``fix external``
+pf/array against pf/callback.
 
 The coupler holds the drag for N DEM steps. With ``pf/array`` it writes the
 force array once per coupling step and LAMMPS adds it every step; with

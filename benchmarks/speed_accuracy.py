@@ -100,8 +100,8 @@ def die_point(args):
     scheme, interval, cell = args
     from pastex.case import derived_case
 
-    s = _run(derived_case(DIE, coupling={"scheme": scheme, "interval": interval,
-                                          "cell_size": cell}), "die")
+    coupling = {"scheme": scheme, "interval": interval, "cell_size": cell}
+    s = _run(derived_case(DIE, coupling=coupling), "die")
     p = {"problem": "die", "scheme": scheme, "interval": interval, "cell_size": cell}
     if "failed" in s:
         return {**p, "reason": s["failed"]}

@@ -114,8 +114,8 @@ def plot(points, dt, rho, path):
 
     schemes = sorted({p["scheme"] for p in points})
     cells = sorted({p["cell_size"] for p in points})
-    fig, axes = plt.subplots(len(schemes), len(cells), figsize=(3.6 * len(cells),
-                                                                  3.2 * len(schemes)),
+    fig, axes = plt.subplots(len(schemes), len(cells),
+                             figsize=(3.6 * len(cells), 3.2 * len(schemes)),
                              squeeze=False, sharex=True, sharey=True)
     ks = np.logspace(-5.5, -0.5, 50)
     limit = 2 * rho * 0.62 * ks / 1.0 / dt       # N at the lagged drainage limit (mu = 1)
@@ -159,7 +159,8 @@ def main(argv=None):
     with ProcessPoolExecutor(args.workers) as pool:
         for i, p in enumerate(pool.map(run_point, jobs)):
             points.append(p)
-            print(f"[{i + 1}/{len(jobs)}] {p['scheme']:8s} N {p['interval']:5d} k {p['permeability']:.0e} "
+            print(f"[{i + 1}/{len(jobs)}] {p['scheme']:8s} N {p['interval']:5d} "
+                  f"k {p['permeability']:.0e} "
                   f"h {p['cell_size']:g}: {'stable' if p['stable'] else 'UNSTABLE ' + p['reason']}",
                   file=sys.stderr, flush=True)
     fig = ROOT / "docs" / "figures" / "stability_map.png"

@@ -208,8 +208,8 @@ def render(data: dict) -> str:
     lines = [f"{_key(k)} = {_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
     for name, table in data.items():
         if isinstance(table, dict):
-            lines += ["", f"[{_key(name)}]"] + [f"{_key(k)} = {_value(v)}"
-                                                 for k, v in table.items()]
+            lines += ["", f"[{_key(name)}]"]
+            lines += [f"{_key(k)} = {_value(v)}" for k, v in table.items()]
     return "\n".join(lines) + "\n"
 
 

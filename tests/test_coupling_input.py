@@ -53,8 +53,8 @@ def test_advise_warns_when_lagged_is_beyond_its_limit(tmp_path, capsys):
     for scheme, interval, warned in (("lagged", 20, True), ("lagged", 10, False),
                                      ("implicit", 20, False)):
         case = tmp_path / f"{scheme}{interval}.toml"
-        case.write_text(derived_case(example, coupling={"scheme": scheme,
-                                                         "interval": interval}))
+        coupling = {"scheme": scheme, "interval": interval}
+        case.write_text(derived_case(example, coupling=coupling))
         assert main(["advise", str(case), "--json"]) == 0
         advice = _json.loads(capsys.readouterr().out)
         # measured on this die (benchmarks/RESULTS.md): lagged stable at 10, not at 20
@@ -71,8 +71,8 @@ def test_advise_recommends_the_unfelt_filter_at_very_small_k(tmp_path, capsys):
     example = Path(__file__).resolve().parent.parent / "examples" / "coupled_small_die.toml"
     for scale, filt, warned in ((0.01, 0, True), (0.01, 1, False), (1.0, 0, False)):
         case = tmp_path / f"k{scale}_{filt}.toml"
-        case.write_text(derived_case(example, coupling={"permeability_scale": scale,
-                                                         "unfelt_filter": filt}))
+        coupling = {"permeability_scale": scale, "unfelt_filter": filt}
+        case.write_text(derived_case(example, coupling=coupling))
         assert main(["advise", str(case), "--json"]) == 0
         advice = _json.loads(capsys.readouterr().out)
         # the lagged limit scales with k: ~16 steps at scale 1, ~0.16 at 0.01

@@ -157,7 +157,8 @@ def test_compiled_kernel_matches_the_numpy_reference(die, kind):
     rng = np.random.default_rng(7)
     if kind == "die":
         g, km = die
-        lo, hi = [g.x_entry - 30.0, -0.5 * g.barrel_width - 1], [g.x_exit + 2.0, 0.5 * g.barrel_width + 1]
+        lo = [g.x_entry - 30.0, -0.5 * g.barrel_width - 1]
+        hi = [g.x_exit + 2.0, 0.5 * g.barrel_width + 1]
         active = km.centers[:, 0] > g.x_entry - 20.0
     elif kind == "periodic":
         km = KernelMap(rectangle_mesh(8.0, 12.0, 4, 6), 4.0, depth=4.0, periodic_x=True)

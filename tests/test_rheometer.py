@@ -105,7 +105,8 @@ def test_stress_parts_sum_to_lammps_pair_virial(steady):
     scale = np.abs(rows["pressure"]).max()
     assert s["max_pair_virial_residual"] <= 1e-10 * scale
     # the total is the sum of its parts, sample by sample (CSV keeps 10 digits)
-    total = rows["contact_shear_stress"] + rows["hydrodynamic_shear_stress"] + rows["kinetic_shear_stress"]
+    total = (rows["contact_shear_stress"] + rows["hydrodynamic_shear_stress"]
+             + rows["kinetic_shear_stress"])
     assert np.allclose(total, rows["shear_stress"], rtol=1e-8, atol=1e-9 * scale)
     # kinetic stress is negligible at St << 1
     assert np.abs(rows["kinetic_shear_stress"][-5:]).max() < 0.05 * abs(s["shear_stress"])
@@ -201,7 +202,8 @@ def test_reversal_protocol_small(tmp_path):
     early = rev[rev["phase_strain"] <= 1e-3]
     assert early.size >= 3
     assert np.all(early["hydrodynamic_shear_stress"] < 0)
-    assert np.all(np.abs(early["hydrodynamic_shear_stress"]) > np.abs(early["contact_shear_stress"]))
+    hydrodynamic = np.abs(early["hydrodynamic_shear_stress"])
+    assert np.all(hydrodynamic > np.abs(early["contact_shear_stress"]))
     for key in ("reversal_hydrodynamic_peak_ratio", "reversal_hydrodynamic_peak_strain",
                 "reversal_hydrodynamic_ratio_at_1e-04", "reversal_hydrodynamic_ratio_at_1e-03"):
         assert math.isfinite(s[key]), key

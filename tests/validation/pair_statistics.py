@@ -6,7 +6,8 @@
 Over the second half of the frames: the hydrodynamic shear stress recomputed
 with the NumPy reference (pastex.engine.lubrication) and split into its
 squeeze (normal) and shear (tangential) parts and into closing and opening
-pairs, and its yx component (r_y F_x) beside the xy one (r_x F_y); the mechanical coordination number Zc (pairs with h < 0) and Zhmin
+pairs, and its yx component (r_y F_x) beside the xy one (r_x F_y); the
+mechanical coordination number Zc (pairs with h < 0) and Zhmin
 (h < h_min d_ij); the mean |relative normal velocity| and the mean relative
 tangential velocity (centre and surface) of the lubricated pairs (seed 4.3.1).
 Periodic images from pastex.engine.lubrication.sheared_box_pairs (an image
