@@ -43,7 +43,11 @@ with ``pastex advise``'s estimate of each).
 Error of a variant = (mean over seeds - reference mean) / reference mean of
 the die velocity, the total pressure drop and the extrudate volume fraction,
 with its 3-standard-error band (the two means' standard errors combined);
-cost = production wall time over the reference's. Writes ``docs/figures/model_choice.png`` and
+cost = production wall time over the reference's, each scaled by its
+machine's speed where every run involved has it stored (the median of three
+``pastex advise`` probes of the reference's force field, before and after the
+run; the store is filled on different machines), else as measured, and
+``cost_basis`` says which. Writes ``docs/figures/model_choice.png`` and
 ``benchmarks/model_choice.json``; the last stdout line is JSON.
 
 The run length matters: at 8 time units (the CI die's length) the
@@ -68,6 +72,7 @@ import math
 import shutil
 import subprocess
 import sys
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -161,7 +166,45 @@ def stored(store: Path, name: str, text: str) -> dict | None:
     if not path.is_file():
         return None
     record = json.loads(path.read_text())
-    return record["summary"] if record["case"] == text else None
+    if record["case"] != text:
+        return None
+    # the machine's speed when the run was made, where it was measured
+    speeds = (record.get("machine_speed") or {}).get("particle_steps_per_cpu_s")
+    return {**record["summary"], "machine_speed": speeds}
+
+
+def machine_speed(duration: float, probes: int = 3) -> float:
+    """This machine's speed now: the median of ``probes`` timed probes of the
+    reference's force field (``pastex advise``'s probe, CPU clock) [particle-
+    steps/s]. Stored with each run, it lets runs made on different machines
+    (the store is filled over sessions) be costed against each other."""
+    import tomllib
+
+    from pastex.api import load_case
+    from pastex.cost import _probe
+    from pastex.rheology import jamming_fraction
+    from pastex.scenes.extrusion import _number_share, characteristic_rate, time_step_plan
+
+    case = load_case(tomllib.loads(case_text("reference", 1, duration)))
+    plan = time_step_plan(case)
+    phi = max(case.paste.fill_fraction, float(jamming_fraction(case.contact.friction)))
+    args = (case.contact.model(case.die.wall_friction), case.lubrication.as_model(),
+            case.paste.diameters, _number_share(case.paste), phi, plan.density, plan.dt,
+            characteristic_rate(case))
+    return float(np.median([_probe(*args)[0] for _ in range(probes)]))
+
+
+def store_run(store: Path, name: str, text: str, summary: dict, speeds) -> None:
+    """Keep a finished run's case, summary and the machine's speeds (before
+    and after it, :func:`machine_speed`) in the store, atomically."""
+    store.mkdir(parents=True, exist_ok=True)
+    record = {"case": text, "summary": summary}
+    if speeds:
+        record["machine_speed"] = {"particle_steps_per_cpu_s": [float(s) for s in speeds],
+                                   "measured": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    tmp = store / f".{name}.json.tmp"
+    tmp.write_text(json.dumps(record, indent=1) + "\n")
+    tmp.replace(store / f"{name}.json")
 
 
 def run_one(out: Path, store: Path, variant: str, seed: int, duration: float) -> dict:
@@ -173,6 +216,7 @@ def run_one(out: Path, store: Path, variant: str, seed: int, duration: float) ->
         return known
     target = out / name
     marker = target / "case.toml.in"    # the case the finished run ran
+    speeds = []                         # the machine's, before and after the run
     if not ((target / "summary.json").is_file() and marker.is_file()
             and marker.read_text() == text):
         case = out / f"{name}.toml"
@@ -180,6 +224,7 @@ def run_one(out: Path, store: Path, variant: str, seed: int, duration: float) ->
         if case.is_file() and case.read_text() != text and part.exists():
             shutil.rmtree(part)     # a killed run of another case: not resumed
         case.write_text(text)
+        speeds.append(machine_speed(duration))
         if not (part / "summary.json").exists():
             # --resume: a run killed (end of a session, a time limit) continues from
             # its latest checkpoint (every 10 min, docs/checkpoint.md), not from zero
@@ -190,12 +235,27 @@ def run_one(out: Path, store: Path, variant: str, seed: int, duration: float) ->
             shutil.rmtree(target)
         part.rename(target)
         print(f"{name}: done", file=sys.stderr, flush=True)
+        speeds.append(machine_speed(duration))
     summary = json.loads((target / "summary.json").read_text())
-    store.mkdir(parents=True, exist_ok=True)
-    tmp = store / f".{name}.json.tmp"
-    tmp.write_text(json.dumps({"case": text, "summary": summary}, indent=1) + "\n")
-    tmp.replace(store / f"{name}.json")
-    return summary
+    store_run(store, name, text, summary, speeds)
+    return {**summary, "machine_speed": speeds or None}
+
+
+def index_runs(store: Path, names, duration: float) -> None:
+    """Keep this machine's speed, measured now, with stored runs that have
+    none (runs made here by an older version of this script)."""
+    records = {}
+    for name in names:
+        path = store / f"{name}.json"
+        if not path.is_file():
+            raise SystemExit(f"--index-runs: no stored run {name!r} in {store}")
+        records[name] = json.loads(path.read_text())
+        if records[name].get("machine_speed"):
+            raise SystemExit(f"--index-runs: {name} has its machine's speed already")
+    speed = machine_speed(duration)
+    for name, record in records.items():
+        store_run(store, name, record["case"], record["summary"], [speed])
+        print(f"{name}: machine speed {speed:.3g} particle-steps/s", file=sys.stderr)
 
 
 def missing(store: Path, jobs, duration: float) -> list[dict]:
@@ -221,6 +281,22 @@ def mean_se(values) -> tuple[float, float]:
     return float(x.mean()), float(x.std(ddof=1) / math.sqrt(x.size)) if x.size > 1 else math.nan
 
 
+def cost(runs: list[dict], reference: list[dict]) -> dict:
+    """Cost of ``runs`` over the ``reference``'s: production wall times, each
+    scaled to one machine's speed where every run has its machine's speed
+    stored (wall time x speed: the particle-steps the run's time was worth);
+    else the wall times as measured (``cost_basis`` says which: runs of the
+    store come from different machines, 1.5-2.5x apart in their setup time)."""
+    both = runs + reference
+    if all(s.get("machine_speed") for s in both):
+        work = [s["production_wall_time_s"] * float(np.mean(s["machine_speed"])) for s in both]
+        ratio = np.mean(work[:len(runs)]) / np.mean(work[len(runs):])
+        return {"cost_vs_reference": float(ratio), "cost_basis": "machine speed"}
+    t = np.mean([s["production_wall_time_s"] for s in runs])
+    t_ref = np.mean([s["production_wall_time_s"] for s in reference])
+    return {"cost_vs_reference": float(t / t_ref), "cost_basis": "wall time"}
+
+
 def compare(results: dict, variant: str, against: str) -> dict:
     row = {"variant": variant, "against": against}
     for m in METRICS:
@@ -229,9 +305,8 @@ def compare(results: dict, variant: str, against: str) -> dict:
         row[f"{m}_error"] = (a - b) / b if b else math.nan
         row[f"{m}_band"] = 3.0 * math.hypot(sa, sb) / abs(b) if b else math.nan
     t = np.mean([s["production_wall_time_s"] for s in results[variant]])
-    t_ref = np.mean([s["production_wall_time_s"] for s in results["reference"]])
     row["wall_time_s"] = float(t)
-    row["cost_vs_reference"] = float(t / t_ref)
+    row.update(cost(results[variant], results["reference"]))
     row["seeds"] = min(len(results[variant]), len(results[against]))
     # runs whose averaging window drifts (pastex's steadiness test): their
     # error is a transient's, not a steady state's
@@ -333,7 +408,10 @@ def chart(rows: list[dict], path: Path) -> None:
         ax.xaxis.set_major_locator(FixedLocator(ticks))
         ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
         ax.xaxis.set_minor_locator(NullLocator())
-        ax.set_xlabel("production wall time / reference's [-]")
+        basis = {r["cost_basis"] for r in rows}
+        ax.set_xlabel("production wall time / reference's [-]" + (
+            "" if basis == {"machine speed"} else
+            "\n(machines of unknown speed: wall times as measured)"))
         ax.set_ylabel(f"{label}: error against the reference [%]")
     # one legend for both panels, below them (inside, it hid markers)
     handles, labels = axes[0].get_legend_handles_labels()
@@ -357,7 +435,14 @@ def main(argv=None):
                     help="where finished runs are kept (case and summary, one JSON each)")
     ap.add_argument("--missing", action="store_true",
                     help="list the runs not in the store with their estimates, run nothing")
+    ap.add_argument("--index-runs", nargs="+", metavar="RUN",
+                    help="measure this machine's speed now and keep it with these stored "
+                    "runs (e.g. coupled_s1) that have none: only for runs made on this "
+                    "machine, this session; run nothing")
     args = ap.parse_args(argv)
+    if args.index_runs:
+        index_runs(args.store, args.index_runs, args.duration)
+        return
     wanted = set(args.only)
     for v in list(wanted):
         while VARIANTS[v][1] is not None:

@@ -23,6 +23,8 @@ def study(monkeypatch):
         (out / "summary.json").write_text(json.dumps({"die_velocity": 0.1 * len(calls)}))
 
     monkeypatch.setattr(mod.subprocess, "run", fake_run)
+    # the machine's speed before and after each run (a real probe takes seconds)
+    monkeypatch.setattr(mod, "machine_speed", lambda duration: 2.0e6)
     return mod, calls
 
 
@@ -31,8 +33,9 @@ def test_a_stored_run_is_read_and_a_changed_case_runs_again(study, tmp_path):
     out, store = tmp_path / "runs", tmp_path / "store"
     out.mkdir()
     first = mod.run_one(out, store, "depth3", 1, 160.0)
-    assert len(calls) == 1 and first == {"die_velocity": 0.1}
+    assert len(calls) == 1 and first == {"die_velocity": 0.1, "machine_speed": [2.0e6, 2.0e6]}
     record = json.loads((store / "depth3_s1.json").read_text())
+    assert record["machine_speed"]["particle_steps_per_cpu_s"] == [2.0e6, 2.0e6]
     assert record["case"] == mod.case_text("depth3", 1, 160.0) == calls[0][1]
     assert 'depth = 3.0' in record["case"] and 'squeeze = "implicit"' in record["case"]
     # another session: no runs/ directory, the store alone
@@ -40,7 +43,7 @@ def test_a_stored_run_is_read_and_a_changed_case_runs_again(study, tmp_path):
     assert again == first and len(calls) == 1
     # the same variant run longer is another case: it runs, and replaces the record
     longer = mod.run_one(out, store, "depth3", 1, 200.0)
-    assert len(calls) == 2 and longer == {"die_velocity": 0.2}
+    assert len(calls) == 2 and longer["die_velocity"] == 0.2
     assert json.loads((store / "depth3_s1.json").read_text())["case"] == \
         mod.case_text("depth3", 1, 200.0)
     assert mod.stored(store, "depth3_s1", mod.case_text("depth3", 1, 160.0)) is None
@@ -91,3 +94,38 @@ def test_one_seed_claims_no_band_and_no_verdict(study):
     far = mod.compare({"reference": runs(0.1, 0.102), "hmin0.02": runs(0.11, 0.112)},
                       "hmin0.02", "reference")
     assert far["within_5_percent"] is False
+
+
+def test_runs_of_machines_of_known_speed_are_costed_on_one_machine(study):
+    mod, _ = study
+
+    def runs(t, speed):
+        return [{"die_velocity": 0.1, "pressure_drop_total": 2.0,
+                 "extrudate_volume_fraction": 0.6, "production_wall_time_s": t,
+                 "machine_speed": speed}]
+
+    # the variant ran 2x longer on a machine half as fast: the same work
+    slow = mod.compare({"reference": runs(100.0, [2.0e6, 2.0e6]),
+                        "kn/4": runs(200.0, [1.0e6, 1.0e6])}, "kn/4", "reference")
+    assert slow["cost_vs_reference"] == pytest.approx(1.0)
+    assert slow["cost_basis"] == "machine speed"
+    # one run of unknown machine: the wall times as measured, and said so
+    raw = mod.compare({"reference": runs(100.0, None), "kn/4": runs(200.0, [1.0e6, 1.0e6])},
+                      "kn/4", "reference")
+    assert raw["cost_vs_reference"] == pytest.approx(2.0) and raw["cost_basis"] == "wall time"
+
+
+def test_runs_stored_without_a_speed_are_indexed_once(study, tmp_path):
+    mod, _ = study
+    store = tmp_path / "store"
+    mod.store_run(store, "coupled_s1", "seed = 1\n", {"die_velocity": 0.1}, None)
+    assert mod.stored(store, "coupled_s1", "seed = 1\n")["machine_speed"] is None
+    mod.main(["--out", str(tmp_path / "runs"), "--store", str(store),
+              "--index-runs", "coupled_s1"])
+    assert mod.stored(store, "coupled_s1", "seed = 1\n")["machine_speed"] == [2.0e6]
+    with pytest.raises(SystemExit, match="already"):
+        mod.main(["--out", str(tmp_path / "runs"), "--store", str(store),
+                  "--index-runs", "coupled_s1"])
+    with pytest.raises(SystemExit, match="no stored run"):
+        mod.main(["--out", str(tmp_path / "runs"), "--store", str(store),
+                  "--index-runs", "cells1_s1"])
