@@ -285,8 +285,8 @@ def cost(runs: list[dict], reference: list[dict]) -> dict:
     """Cost of ``runs`` over the ``reference``'s: production wall times, each
     scaled to one machine's speed where every run has its machine's speed
     stored (wall time x speed: the particle-steps the run's time was worth);
-    else the wall times as measured (``cost_basis`` says which: runs of the
-    store come from different machines, 1.5-2.5x apart in their setup time)."""
+    else the wall times as measured (``cost_basis`` says which: the store is
+    filled over sessions, and a session may run on another machine)."""
     both = runs + reference
     if all(s.get("machine_speed") for s in both):
         work = [s["production_wall_time_s"] * float(np.mean(s["machine_speed"])) for s in both]
