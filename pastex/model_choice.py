@@ -132,8 +132,10 @@ NAMES = {"die_velocity": "die velocity", "pressure_drop_total": "pressure drop"}
 def describe(row: dict, metrics) -> str:
     """One line: a variant's errors and cost where the chart measured them."""
     figures = ", ".join(f"{NAMES.get(m, m)} {_figure(row, m)}" for m in metrics)
+    # wall times of runs whose machines' speeds were not stored: perhaps two machines
+    unmatched = ", machines not matched" if row.get("cost_basis") == "wall time" else ""
     return (f"{row['variant']}: {figures} at {row['cost_vs_reference']:.2g} of the cost "
-            f"({row['seeds']} seeds)")
+            f"({row['seeds']} seeds{unmatched})")
 
 
 def advice(case) -> dict | None:

@@ -88,8 +88,17 @@ def test_the_cheapest_within_the_tolerance_is_recommended(fake_chart):
     assert out["recommended"] == "kn/4"
     # depth3 within too (dearer); hmin0.02's band straddles 5% on die velocity
     assert [x.split(":")[0] for x in out["not_ruled_out"]] == ["hmin0.02"]
-    assert "0.4 of the cost" in out["reason"]
+    assert "0.4 of the cost (2 seeds)" in out["reason"]
     assert out["case_makes"] == []
+
+
+def test_a_cost_from_unmatched_machines_says_so(fake_chart):
+    row = _row("kn/4", {"contact": {"stiffness": 2.5e3}}, 0.01, 0.03, 0.0, 0.02, 0.4)
+    fake_chart([{**row, "cost_basis": "wall time"}])
+    assert "0.4 of the cost (2 seeds, machines not matched)" in \
+        model_choice.advice(_case())["reason"]
+    fake_chart([{**row, "cost_basis": "machine speed"}])
+    assert "0.4 of the cost (2 seeds)" in model_choice.advice(_case())["reason"]
 
 
 def test_none_is_recommended_when_none_is_shown_within(fake_chart):
