@@ -29,9 +29,11 @@ one thing:
   integrator): the step lubrication-limited, ~5x the reference's cost
 
 and, coupled (``[coupling] enabled = true``, implicit scheme), ``coupled``
-at the default permeability and ``coupled_k100`` at 100x (small and large
-migration number) against the uncoupled reference, ``cells1`` with 1 d
-pressure cells against ``coupled``'s 2 d.
+at the default permeability (migration number Pi ~0.1), ``coupled_k100`` at
+100x (Pi ~25) and ``coupled_k0.005`` at 1/200 (Pi ~6e-4, where ``pastex
+advise`` recommends the uncoupled model; coupling interval 30) against the
+uncoupled reference, ``cells1`` with 1 d pressure cells against
+``coupled``'s 2 d.
 
 Each run is a ``pastex run`` child, kept in ``--out`` (a killed run
 continues from its latest checkpoint). A finished run's case and summary go
@@ -122,6 +124,11 @@ VARIANTS = {
     "coupled": ({"coupling": {"enabled": True}}, "reference"),
     "coupled_k100": ({"coupling": {"enabled": True, "permeability_scale": 100.0}},
                      "reference"),
+    # small Pi: k / 200 (Pi ~6e-4, below advise's 1e-3 for uncoupled), the
+    # coupling interval 30, the one N the stability map holds at every k and
+    # cell size (k ~2e-5 d^2 here; N = 10 oscillates there at 2 d cells)
+    "coupled_k0.005": ({"coupling": {"enabled": True, "permeability_scale": 0.005,
+                                     "interval": 30}}, "reference"),
     "cells1": ({"coupling": {"enabled": True, "cell_size": 1.0}}, "coupled"),
     # not a simplification of the physics: the reference's model with the
     # squeeze integrated with the other forces (lubrication-limited step)
@@ -131,7 +138,7 @@ VARIANTS = {
 #: for speed (``pastex advise`` recommends among these), a more complete model
 #: (how far the reference is from the limit), the integrator, or the coupling
 KINDS = {"st0.01": "more complete", "explicit": "integrator", "coupled": "coupling",
-         "coupled_k100": "coupling", "cells1": "coupling"}
+         "coupled_k100": "coupling", "coupled_k0.005": "coupling", "cells1": "coupling"}
 #: where finished runs are kept with the code (case text and summary)
 STORE = ROOT / "benchmarks" / "model_choice_runs"
 #: the chart's verdicts as ``pastex advise`` reads them (pastex.model_choice)
