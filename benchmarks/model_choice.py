@@ -74,6 +74,7 @@ import math
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -139,6 +140,9 @@ VARIANTS = {
 #: (how far the reference is from the limit), the integrator, or the coupling
 KINDS = {"st0.01": "more complete", "explicit": "integrator", "coupled": "coupling",
          "coupled_k100": "coupling", "coupled_k0.005": "coupling", "cells1": "coupling"}
+#: held while this process probes the machine: LAMMPS instances made in two
+#: threads at once rejected a valid pair_style ('Illegal pair_style command')
+_PROBING = threading.Lock()
 #: where finished runs are kept with the code (case text and summary)
 STORE = ROOT / "benchmarks" / "model_choice_runs"
 #: the chart's verdicts as ``pastex advise`` reads them (pastex.model_choice)
@@ -188,12 +192,19 @@ def machine_speed(duration: float, probes: int = 3) -> float:
     import tomllib
 
     from pastex.api import load_case
-    from pastex.cost import _probe
-    from pastex.rheology import jamming_fraction
-    from pastex.scenes.extrusion import _number_share, characteristic_rate, time_step_plan
+    from pastex.scenes.extrusion import time_step_plan
 
     case = load_case(tomllib.loads(case_text("reference", 1, duration)))
     plan = time_step_plan(case)
+    with _PROBING:      # one LAMMPS at a time in this process (--workers threads)
+        return _median_probe(case, plan, probes)
+
+
+def _median_probe(case, plan, probes: int) -> float:
+    from pastex.cost import _probe
+    from pastex.rheology import jamming_fraction
+    from pastex.scenes.extrusion import _number_share, characteristic_rate
+
     phi = max(case.paste.fill_fraction, float(jamming_fraction(case.contact.friction)))
     args = (case.contact.model(case.die.wall_friction), case.lubrication.as_model(),
             case.paste.diameters, _number_share(case.paste), phi, plan.density, plan.dt,
