@@ -129,7 +129,7 @@ VARIANTS = {
     # coupling interval 30, the one N the stability map holds at every k and
     # cell size (k ~2e-5 d^2 here; N = 10 oscillates there at 2 d cells). Its
     # seed 1 failed on 25 December at t = 139.9 (a sphere through the barrel
-    # wall after growing kinetic spikes at the refills; benchmarks/RESULTS.md)
+    # wall in one of the kinetic spikes at each refill; benchmarks/RESULTS.md)
     "coupled_k0.005": ({"coupling": {"enabled": True, "permeability_scale": 0.005,
                                      "interval": 30}}, "reference"),
     "cells1": ({"coupling": {"enabled": True, "cell_size": 1.0}}, "coupled"),
