@@ -194,24 +194,13 @@ def machine_speed(duration: float, probes: int = 3) -> float:
     import tomllib
 
     from pastex.api import load_case
-    from pastex.scenes.extrusion import time_step_plan
+    from pastex.cost import probed_speed
+    from pastex.scenes.extrusion import speed_inputs, time_step_plan
 
     case = load_case(tomllib.loads(case_text("reference", 1, duration)))
-    plan = time_step_plan(case)
+    inputs = speed_inputs(case, time_step_plan(case))
     with _PROBING:      # one LAMMPS at a time in this process (--workers threads)
-        return _median_probe(case, plan, probes)
-
-
-def _median_probe(case, plan, probes: int) -> float:
-    from pastex.cost import _probe
-    from pastex.rheology import jamming_fraction
-    from pastex.scenes.extrusion import _number_share, characteristic_rate
-
-    phi = max(case.paste.fill_fraction, float(jamming_fraction(case.contact.friction)))
-    args = (case.contact.model(case.die.wall_friction), case.lubrication.as_model(),
-            case.paste.diameters, _number_share(case.paste), phi, plan.density, plan.dt,
-            characteristic_rate(case))
-    return float(np.median([_probe(*args)[0] for _ in range(probes)]))
+        return float(np.median([probed_speed(*inputs) for _ in range(probes)]))
 
 
 def store_run(store: Path, name: str, text: str, summary: dict, speeds) -> None:

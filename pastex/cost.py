@@ -219,7 +219,7 @@ def measured_speed(contact, lubrication, diameters, number_share, volume_fractio
     """
     if getattr(_STATIC, "on", False):
         return _assumed(static, lubrication)
-    phi = float(np.clip(volume_fraction, 0.40, MAX_PROBE_FRACTION))
+    phi = _box_fraction(volume_fraction)
     key = model_key(contact, lubrication, diameters, number_share, phi, dt, rate)
     stored = _read_cache().get(key)
     if stored:
@@ -235,6 +235,20 @@ def measured_speed(contact, lubrication, diameters, number_share, volume_fractio
     _store(key, {"production": production, "preparation": preparation,
                  "measured": time.strftime("%Y-%m-%dT%H:%M:%S")})
     return Speed(production, preparation, "probe")
+
+
+def probed_speed(contact, lubrication, diameters, number_share, volume_fraction, density,
+                 dt, rate) -> float:
+    """Production speed of a force field measured now by a fresh probe, nothing
+    read from or kept in the calibration file [particle-steps/s]; the
+    arguments as :func:`measured_speed`'s."""
+    return _probe(contact, lubrication, diameters, number_share,
+                  _box_fraction(volume_fraction), density, dt, rate)[0]
+
+
+def _box_fraction(volume_fraction: float) -> float:
+    """The probe box's volume fraction for a paste's [-]: clipped to 0.40-0.62."""
+    return float(np.clip(volume_fraction, 0.40, MAX_PROBE_FRACTION))
 
 
 def _timed_run(eng, particles: int, seconds: float) -> float:

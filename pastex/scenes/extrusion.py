@@ -365,6 +365,25 @@ COUPLING_PARTICLE_STEPS = 3.0
 COUPLING_CELL_STEPS = 11.5
 
 
+def speed_inputs(case: ExtrusionCase, plan) -> tuple:
+    """What the cost probe times for a die case: the production force field
+    and the paste's box, as :func:`pastex.cost.measured_speed` takes them
+    (contact, lubrication, diameters, number share, volume fraction, density,
+    time step, rate)."""
+    from pastex.rheology import jamming_fraction
+
+    # uncoupled, a billet looser than its jamming point compacts in the barrel
+    # under the drive (the seed's Case A paste on the small die: phi 0.5 ->
+    # 0.58, phi_J(mu_p = 1) = 0.585), and a denser paste costs more per step;
+    # coupled, its liquid holds the volume
+    phi = case.paste.fill_fraction
+    if not case.coupling.enabled:
+        phi = max(phi, float(jamming_fraction(case.contact.friction)))
+    return (case.contact.model(case.die.wall_friction), case.lubrication.as_model(),
+            case.paste.diameters, _number_share(case.paste), phi, plan.density, plan.dt,
+            characteristic_rate(case))
+
+
 def wall_time_estimate(case: ExtrusionCase, plan=None, probe: bool | None = None) -> dict:
     """Wall time of a run of ``case`` on this machine [s], and what it rests on.
 
@@ -379,23 +398,11 @@ def wall_time_estimate(case: ExtrusionCase, plan=None, probe: bool | None = None
         As :func:`pastex.cost.estimate`.
     """
     from pastex.cost import estimate, measured_speed
-    from pastex.rheology import jamming_fraction
 
     plan = plan or time_step_plan(case)
     g = case.die.geometry()
     n, steps = _size(case, plan)
-    # uncoupled, a billet looser than its jamming point compacts in the barrel
-    # under the drive (the seed's Case A paste on the small die: phi 0.5 ->
-    # 0.58, phi_J(mu_p = 1) = 0.585), and a denser paste costs more per step;
-    # coupled, its liquid holds the volume
-    phi = case.paste.fill_fraction
-    if not case.coupling.enabled:
-        phi = max(phi, float(jamming_fraction(case.contact.friction)))
-    speed = measured_speed(case.contact.model(case.die.wall_friction),
-                           case.lubrication.as_model(), case.paste.diameters,
-                           _number_share(case.paste), phi, plan.density,
-                           plan.dt, characteristic_rate(case), static=_SPEED_ESTIMATE,
-                           probe=probe)
+    speed = measured_speed(*speed_inputs(case, plan), static=_SPEED_ESTIMATE, probe=probe)
     n_mean = n
     if case.drive.kind == "ram":
         swept = case.stroke * g.barrel_width * g.depth * case.paste.fill_fraction
