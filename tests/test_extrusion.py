@@ -317,3 +317,47 @@ def test_refill_draws_what_the_refills_so_far_lack():
     assert run._refill_share(10.0) > 0.5
     run.refilled = [40, 0]                         # only large ones missing
     assert run._refill_share(1.0) == 0.0
+
+
+def test_a_refill_overlaps_neither_paste_nor_walls(tmp_path):
+    """A refill of an emptied insertion box places every sphere clear of the
+    paste, the barrel walls and the back plate: a large sphere centred half a
+    small diameter from a wall overlapped its spheres by up to d/4, and the
+    spring (kn = 1e4, undamped on walls; up to 0.5 kn (d/4)^2 ~ 300 energy
+    units a sphere) kicked the paste at each refill (kinetic energy 10-40
+    against ~1 between refills on the small die)."""
+    from pastex.scenes.extrusion import ExtrusionRun
+    from scipy.spatial import cKDTree
+
+    d = case_data(seed=3, duration=0.4, intervals=4)
+    d["run"]["compaction_steps"] = 500
+    _, case = load_case(data=d)
+    (tmp_path / "out").mkdir()
+    run = ExtrusionRun(case, tmp_path / "out", quiet=True)
+    run.setup()
+    a, _ = run._paste_arrays()
+    box = a["x"][:, 0] < run.x_back + case.insertion_length
+    ids = " ".join(map(str, a["id"][box].tolist()))
+    run.eng.command(f"group emptied id {ids}")
+    run.eng.command("delete_atoms group emptied compress no")
+    run.eng.command("group emptied delete")
+    before = run.eng.atoms("id")["id"]
+    n = run._refill()
+    assert n > 0.25 * box.sum()           # the box is refilled (8 batches: ~phi 0.2)
+    every = run.eng.atoms("id", "x", "radius", "type")
+    new = ~np.isin(every["id"], before)
+    assert new.sum() == n
+    x, r = every["x"], every["radius"]
+    # the walls' spheres are the larger images in z: a periodic tree
+    span = np.ptp(x[:, :2], axis=0) + 10.0
+    p = x - np.array([x[:, 0].min() - 1.0, x[:, 1].min() - 1.0, 0.0])
+    p[:, 2] %= run.geom.depth
+    tree = cKDTree(p, boxsize=[*span, run.geom.depth])
+    pairs = tree.query_pairs(2 * r.max(), output_type="ndarray")
+    pairs = pairs[new[pairs[:, 0]] | new[pairs[:, 1]]]
+    dx = p[pairs[:, 0]] - p[pairs[:, 1]]
+    dx[:, 2] -= run.geom.depth * np.round(dx[:, 2] / run.geom.depth)
+    gap = np.linalg.norm(dx, axis=1) - r[pairs[:, 0]] - r[pairs[:, 1]]
+    walls = (every["type"][pairs[:, 0]] > 2) | (every["type"][pairs[:, 1]] > 2)
+    assert walls.any()                    # the test looks where it matters
+    assert gap.min() >= 0.0, (gap.min(), gap[walls].min())

@@ -592,7 +592,8 @@ def random_fill(lo, hi, diameters, small_share, rng, target_fraction, depth,
     rad = np.zeros(0) if existing_radius is None else np.asarray(existing_radius, float)
     n_old = len(pos)
     r_max = 0.5 * max(diameters)
-    cut = 2 * r_max + gap
+    # (existing spheres, walls' among them, may be larger than the candidates)
+    cut = r_max + max(r_max, float(rad.max()) if n_old else 0.0) + gap
     # periodic only in z: x and y boxes far larger than any coordinate
     origin = np.array([min(lo[0], pos[:, 0].min() if n_old else lo[0]) - 1.0,
                        min(lo[1], pos[:, 1].min() if n_old else lo[1]) - 1.0, 0.0])
@@ -1195,25 +1196,31 @@ class ExtrusionRun:
     def _refill(self) -> int:
         """Top the insertion box up towards the fill fraction (force drive)."""
         g, L = self.geom, self.case.insertion_length
-        a, _ = self._paste_arrays()
-        x = a["x"]
+        every = self.eng.atoms("x", "v", "radius", "type")
+        paste = (every["type"] == 1) | (every["type"] == 2)
+        x, radius = every["x"], every["radius"]
         h0 = 0.5 * g.barrel_width
         x0 = self.x_back
-        in_box = x[:, 0] < x0 + L
+        in_box = paste & (x[:, 0] < x0 + L)
         box_vol = L * g.barrel_width * g.depth
-        deficit = self.case.paste.fill_fraction * box_vol - (4 / 3 * np.pi * a["radius"][in_box] ** 3).sum()
+        held = (4 / 3 * np.pi * radius[in_box] ** 3).sum()
+        deficit = self.case.paste.fill_fraction * box_vol - held
         if deficit <= 0:
             return 0
+        # the walls' and back plate's spheres are avoided too: a large sphere
+        # centred half a small diameter from a wall overlapped it by a
+        # quarter of d, and the spring released that energy at every refill
+        # (kinetic energy 10-40 against ~1 between refills on the small die)
         near = x[:, 0] < x0 + L + 2.0
         frac = deficit / box_vol
         cand, dcand = random_fill([x0 + 0.5, -h0 + 0.5, 0.0], [x0 + L, h0 - 0.5, g.depth], self.diam,
                                   self._refill_share(deficit), self.rng, frac, g.depth,
-                                  existing=x[near], existing_radius=a["radius"][near], batches=8)
+                                  existing=x[near], existing_radius=radius[near], batches=8)
         if len(cand) == 0:
             return 0
         n_small = int((dcand == self.diam[0]).sum())
         self.refilled = [self.refilled[0] + n_small, self.refilled[1] + len(cand) - n_small]
-        vbox = a["v"][in_box].mean(axis=0) if in_box.any() else np.zeros(3)
+        vbox = every["v"][in_box].mean(axis=0) if in_box.any() else np.zeros(3)
         self._create(cand, np.where(dcand == self.diam[0], 1, 2), dcand)
         first = self.next_id - len(cand)
         self.coupler.inserted(np.arange(first, self.next_id))
