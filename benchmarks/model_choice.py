@@ -151,6 +151,10 @@ STORE = ROOT / "benchmarks" / "model_choice_runs"
 ADVICE_DATA = ROOT / "pastex" / "data" / "model_choice.json"
 TOLERANCE = 0.05
 METRICS = ("die_velocity", "pressure_drop_total", "extrudate_volume_fraction")
+#: bumped when a fix in pastex changes the trajectories of these runs; each
+#: stored run keeps the revision it was made with (none stored: 1).
+#: 2: the force drive's refills clear of the walls (they overlapped them)
+REVISION = 2
 
 
 def merged(base: dict, change: dict) -> dict:
@@ -183,7 +187,7 @@ def stored(store: Path, name: str, text: str) -> dict | None:
         return None
     # the machine's speed when the run was made, where it was measured
     speeds = (record.get("machine_speed") or {}).get("particle_steps_per_cpu_s")
-    return {**record["summary"], "machine_speed": speeds}
+    return {**record["summary"], "machine_speed": speeds, "revision": record.get("revision", 1)}
 
 
 def machine_speed(duration: float, probes: int = 3) -> float:
@@ -203,11 +207,13 @@ def machine_speed(duration: float, probes: int = 3) -> float:
         return float(np.median([probed_speed(*inputs) for _ in range(probes)]))
 
 
-def store_run(store: Path, name: str, text: str, summary: dict, speeds) -> None:
-    """Keep a finished run's case, summary and the machine's speeds (before
-    and after it, :func:`machine_speed`) in the store, atomically."""
+def store_run(store: Path, name: str, text: str, summary: dict, speeds,
+              revision: int = REVISION) -> None:
+    """Keep a finished run's case, summary, the machine's speeds (before
+    and after it, :func:`machine_speed`) and the :data:`REVISION` it was made
+    with in the store, atomically."""
     store.mkdir(parents=True, exist_ok=True)
-    record = {"case": text, "summary": summary}
+    record = {"case": text, "summary": summary, "revision": revision}
     if speeds:
         record["machine_speed"] = {"particle_steps_per_cpu_s": [float(s) for s in speeds],
                                    "measured": time.strftime("%Y-%m-%dT%H:%M:%S")}
@@ -247,7 +253,7 @@ def run_one(out: Path, store: Path, variant: str, seed: int, duration: float) ->
         speeds.append(machine_speed(duration))
     summary = json.loads((target / "summary.json").read_text())
     store_run(store, name, text, summary, speeds)
-    return {**summary, "machine_speed": speeds or None}
+    return {**summary, "machine_speed": speeds or None, "revision": REVISION}
 
 
 def index_runs(store: Path, names, duration: float) -> None:
@@ -263,7 +269,8 @@ def index_runs(store: Path, names, duration: float) -> None:
             raise SystemExit(f"--index-runs: {name} has its machine's speed already")
     speed = machine_speed(duration)
     for name, record in records.items():
-        store_run(store, name, record["case"], record["summary"], [speed])
+        store_run(store, name, record["case"], record["summary"], [speed],
+                  revision=record.get("revision", 1))
         print(f"{name}: machine speed {speed:.3g} particle-steps/s", file=sys.stderr)
 
 

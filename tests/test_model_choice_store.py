@@ -33,8 +33,10 @@ def test_a_stored_run_is_read_and_a_changed_case_runs_again(study, tmp_path):
     out, store = tmp_path / "runs", tmp_path / "store"
     out.mkdir()
     first = mod.run_one(out, store, "depth3", 1, 160.0)
-    assert len(calls) == 1 and first == {"die_velocity": 0.1, "machine_speed": [2.0e6, 2.0e6]}
+    assert len(calls) == 1 and first == {"die_velocity": 0.1, "machine_speed": [2.0e6, 2.0e6],
+                                         "revision": mod.REVISION}
     record = json.loads((store / "depth3_s1.json").read_text())
+    assert record["revision"] == mod.REVISION
     assert record["machine_speed"]["particle_steps_per_cpu_s"] == [2.0e6, 2.0e6]
     assert record["case"] == mod.case_text("depth3", 1, 160.0) == calls[0][1]
     assert 'depth = 3.0' in record["case"] and 'squeeze = "implicit"' in record["case"]
@@ -118,11 +120,17 @@ def test_runs_of_machines_of_known_speed_are_costed_on_one_machine(study):
 def test_runs_stored_without_a_speed_are_indexed_once(study, tmp_path):
     mod, _ = study
     store = tmp_path / "store"
-    mod.store_run(store, "coupled_s1", "seed = 1\n", {"die_velocity": 0.1}, None)
-    assert mod.stored(store, "coupled_s1", "seed = 1\n")["machine_speed"] is None
+    # a record of an older script: no speed, no revision (it is revision 1)
+    (store).mkdir()
+    (store / "coupled_s1.json").write_text(json.dumps(
+        {"case": "seed = 1\n", "summary": {"die_velocity": 0.1}}))
+    old = mod.stored(store, "coupled_s1", "seed = 1\n")
+    assert old["machine_speed"] is None and old["revision"] == 1
     mod.main(["--out", str(tmp_path / "runs"), "--store", str(store),
               "--index-runs", "coupled_s1"])
-    assert mod.stored(store, "coupled_s1", "seed = 1\n")["machine_speed"] == [2.0e6]
+    indexed = mod.stored(store, "coupled_s1", "seed = 1\n")
+    # indexing adds the speed and keeps the revision the run was made with
+    assert indexed["machine_speed"] == [2.0e6] and indexed["revision"] == 1
     with pytest.raises(SystemExit, match="already"):
         mod.main(["--out", str(tmp_path / "runs"), "--store", str(store),
                   "--index-runs", "coupled_s1"])
