@@ -313,17 +313,41 @@ def cost(runs: list[dict], reference: list[dict]) -> dict:
     return {"cost_vs_reference": float(t / t_ref), "cost_basis": "wall time"}
 
 
+def revisions(runs: list[dict]) -> list[int]:
+    """The :data:`REVISION` s the runs were made with."""
+    return sorted({int(s.get("revision", 1)) for s in runs})
+
+
+def same_revision(results: dict, name: str, revs: list[int]) -> str:
+    """The key of ``name``'s runs made with the revision(s) ``revs``: its
+    current runs, or the ones kept aside (``NAME@rN``) when it was rerun
+    after a fix; its current runs when none match (the row is mixed)."""
+    if name in results and revisions(results[name]) == revs:
+        return name
+    if len(revs) == 1 and f"{name}@r{revs[0]}" in results:
+        return f"{name}@r{revs[0]}"
+    return name
+
+
 def compare(results: dict, variant: str, against: str) -> dict:
+    """A variant's errors against the runs it is compared with, and its
+    cost against the reference's, both of the variant's revision where
+    they were kept (a fix between them would be counted as its error)."""
+    revs = revisions(results[variant])
+    against_key = same_revision(results, against, revs)
+    reference_key = same_revision(results, "reference", revs)
     row = {"variant": variant, "against": against}
     for m in METRICS:
         a, sa = mean_se(s.get(m) for s in results[variant])
-        b, sb = mean_se(s.get(m) for s in results[against])
+        b, sb = mean_se(s.get(m) for s in results[against_key])
         row[f"{m}_error"] = (a - b) / b if b else math.nan
         row[f"{m}_band"] = 3.0 * math.hypot(sa, sb) / abs(b) if b else math.nan
     t = np.mean([s["production_wall_time_s"] for s in results[variant]])
     row["wall_time_s"] = float(t)
-    row.update(cost(results[variant], results["reference"]))
-    row["seeds"] = min(len(results[variant]), len(results[against]))
+    row.update(cost(results[variant], results[reference_key]))
+    row["revision"] = revs
+    row["against_revision"] = revisions(results[against_key])
+    row["seeds"] = min(len(results[variant]), len(results[against_key]))
     # runs whose averaging window drifts (pastex's steadiness test): their
     # error is a transient's, not a steady state's
     row["steady_runs"] = sum(bool(s.get("steady")) for s in results[variant])
@@ -337,23 +361,37 @@ def compare(results: dict, variant: str, against: str) -> dict:
 def stored_results(store: Path, duration: float) -> dict:
     """Every run in the store of this benchmark's cases at ``duration``:
     ``{variant: [summary, ...]}`` in seed order, whatever seeds were run (a
-    run whose stored case is not today's is left out)."""
+    run whose stored case is not today's is left out); runs of an older
+    revision kept aside when their variant was rerun (``NAME_sK.rN.json``)
+    as ``{"variant@rN": [...]}``."""
     out = {}
     for v in VARIANTS:
         prefix = run_name(v, 0)[:-1]            # "kn_4_s"
-        seeds = sorted(int(f.stem[len(prefix):]) for f in store.glob(f"{prefix}*.json")
-                       if f.stem[len(prefix):].isdigit())
-        found = [x for x in (stored(store, run_name(v, s), case_text(v, s, duration))
-                             for s in seeds) if x is not None]
-        if found:
-            out[v] = found
+        tails = [f.stem[len(prefix):] for f in store.glob(f"{prefix}*.json")]
+        kept = {}
+        for tail in tails:
+            seed, _, rev = tail.partition(".r")
+            if seed.isdigit() and (rev.isdigit() or not rev):
+                kept.setdefault(rev, []).append(int(seed))
+        for rev, seeds in sorted(kept.items()):
+            suffix = f".r{rev}" if rev else ""
+            found = [x for x in (stored(store, run_name(v, s) + suffix,
+                                        case_text(v, s, duration)) for s in sorted(seeds))
+                     if x is not None]
+            if found:
+                out[v + (f"@r{rev}" if rev else "")] = found
     return out
 
 
 def chart_rows(results: dict) -> list[dict]:
     """One row per variant with runs, against its comparison's runs."""
+    def comparable(v):
+        revs = revisions(results[v])
+        return all(same_revision(results, name, revs) in results
+                   for name in (VARIANTS[v][1], "reference"))
+
     return [compare(results, v, VARIANTS[v][1]) for v in VARIANTS
-            if v in results and VARIANTS[v][1] in results]
+            if v in results and VARIANTS[v][1] is not None and comparable(v)]
 
 
 def resolution(reference: list[dict]) -> dict:
@@ -413,6 +451,11 @@ def chart(rows: list[dict], path: Path) -> None:
                      [f"unsteady: {r['runs'] - r['steady_runs']} of {r['runs']} runs"])
             if r["seeds"] < 2:
                 notes.append("1 seed, no bar")
+            if r["revision"] != [REVISION]:
+                notes.append("before the refill fix" if r["revision"] == [1] else
+                             f"revisions {r['revision']}")
+            if r["against_revision"] != r["revision"]:
+                notes.append(f"against revision {r['against_revision']}")
             ax.errorbar(r["cost_vs_reference"], 100 * r[f"{m}_error"],
                         yerr=100 * r[f"{m}_band"], fmt="osD^v<>p*h"[i % 10], capsize=3,
                         color=f"C{i % 10}", mfc=None if steady else "none",
@@ -485,7 +528,11 @@ def main(argv=None):
         # what pastex advise reads: only from the store kept with the code
         ADVICE_DATA.write_text(json.dumps(advice_data(rows, args.duration,
                                                       results["reference"]), indent=1) + "\n")
+    # what a fix did to the reference: its rerun against the runs kept aside
+    fixes = [compare(results, "reference", key) | {"against": key}
+             for key in results if key.startswith("reference@r")]
     line = {"rows": rows, "reference_seeds": len(results["reference"]),
+            "reference_reruns": fixes,
             "duration": args.duration,
             "cheapest_within_5_percent": min(
                 (r for r in rows if r["within_5_percent"] and r["against"] == "reference"

@@ -58,7 +58,9 @@ def test_the_shipped_chart_is_the_stored_runs():
     expected = bench.advice_data(bench.chart_rows(results), shipped["duration"],
                                  results["reference"])
     assert json.loads(json.dumps(expected)) == shipped
-    assert {r["variant"] for r in shipped["rows"]} == set(results) - {"reference"}
+    # (runs kept aside when their variant was rerun, "NAME@rN", are no rows)
+    assert {r["variant"] for r in shipped["rows"]} == \
+        {v for v in results if "@" not in v} - {"reference"}
 
 
 def test_every_shipped_variant_is_a_case_the_advice_can_read():

@@ -137,3 +137,38 @@ def test_runs_stored_without_a_speed_are_indexed_once(study, tmp_path):
     with pytest.raises(SystemExit, match="no stored run"):
         mod.main(["--out", str(tmp_path / "runs"), "--store", str(store),
                   "--index-runs", "cells1_s1"])
+
+
+def test_a_variant_is_compared_with_the_reference_of_its_revision(study, tmp_path):
+    """After a fix the reference is rerun and its older runs kept aside
+    (reference_sK.r1.json): a variant made before the fix is compared with
+    them, not with the rerun (the fix would count as the variant's error),
+    and the rerun against them gives what the fix changed."""
+    mod, _ = study
+    store = tmp_path / "store"
+
+    def keep(name, variant, seed, v, t, revision, suffix=""):
+        mod.store_run(store, name + suffix, mod.case_text(variant, seed, 160.0),
+                      {"die_velocity": v, "pressure_drop_total": 2.0,
+                       "extrudate_volume_fraction": 0.6, "production_wall_time_s": t},
+                      None, revision=revision)
+
+    for seed, v in ((1, 0.10), (2, 0.12)):
+        keep(f"reference_s{seed}", "reference", seed, v, 100.0, 1, ".r1")
+        keep(f"reference_s{seed}", "reference", seed, v + 0.05, 300.0, 2)
+        keep(f"depth3_s{seed}", "depth3", seed, v, 50.0, 1)
+    results = mod.stored_results(store, 160.0)
+    assert sorted(results) == ["depth3", "reference", "reference@r1"]
+    assert mod.revisions(results["reference@r1"]) == [1]
+    row = next(r for r in mod.chart_rows(results) if r["variant"] == "depth3")
+    assert row["die_velocity_error"] == pytest.approx(0.0)
+    assert row["cost_vs_reference"] == pytest.approx(0.5)       # against the r1 reference's
+    assert row["revision"] == row["against_revision"] == [1]
+    shift = mod.compare(results, "reference", "reference@r1")
+    assert shift["die_velocity_error"] == pytest.approx(0.05 / 0.11)
+    assert shift["against_revision"] == [1] and shift["revision"] == [2]
+    # with nothing kept of its revision the row is mixed, and says so
+    for seed in (1, 2):
+        (store / f"reference_s{seed}.r1.json").unlink()
+    mixed = mod.chart_rows(mod.stored_results(store, 160.0))[0]
+    assert mixed["revision"] == [1] and mixed["against_revision"] == [2]
