@@ -361,3 +361,25 @@ def test_a_refill_overlaps_neither_paste_nor_walls(tmp_path):
     walls = (every["type"][pairs[:, 0]] > 2) | (every["type"][pairs[:, 1]] > 2)
     assert walls.any()                    # the test looks where it matters
     assert gap.min() >= 0.0, (gap.min(), gap[walls].min())
+
+
+def test_the_box_is_refilled_at_the_refill_period():
+    """Each snapshot's steps run in pieces of about drive.refill_period (the
+    seed refills every step; once an interval left a void the new spheres
+    fell into); the pieces add up to the snapshot, the ram drive runs whole."""
+    d = case_data()
+    _, case = load_case(data=d)
+    dt, sub = 1.0e-4, 10000                            # a snapshot of 1 time unit
+    default = extrusion.refill_chunks(case, sub, dt)
+    assert sum(default) == sub and max(default) - min(default) <= 1
+    period = 0.02 / extrusion.characteristic_rate(case)
+    assert len(default) == max(1, round(sub * dt / period))
+    d["drive"]["refill_period"] = 0.25
+    _, case = load_case(data=d)
+    assert extrusion.refill_chunks(case, sub, dt) == [2500] * 4
+    d["drive"]["refill_period"] = 5.0                  # longer than a snapshot: one
+    _, case = load_case(data=d)
+    assert extrusion.refill_chunks(case, sub, dt) == [sub]
+    d["drive"] = {"kind": "ram", "ram_velocity": 0.01}
+    _, case = load_case(data=d)
+    assert extrusion.refill_chunks(case, sub, dt) == [sub]

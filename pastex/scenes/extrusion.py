@@ -115,6 +115,7 @@ class DriveSection:
                          "insertion box (positive; the ram drive does not read it)", lo=0,
                          allowed="(0, inf); [0, inf) with the ram drive")
     insertion_length: float | None = param(None, "d", "force drive: length of the insertion box from the back wall (x = 0, or 1.5 pressure cells in where the fluid is mapped; default W0/4); coupled, the feed face a kernel half-width past it must leave two pressure cells of barrel", lo=0, lo_open=True, optional=True)
+    refill_period: float | None = param(None, "time", "force drive: time between refills of the insertion box (the seed refills every step; default 0.02 over the die shear-rate estimate, a strain of 0.02, at most a sampling snapshot)", lo=0, lo_open=True, optional=True)
     ram_velocity: float = param(0.01, "d/time", "ram drive: ram speed", lo=0, lo_open=True)
     ram_stroke: float | None = param(None, "d", "ram drive: distance the ram travels (default: half of barrel_length - W0)", lo=0, lo_open=True, optional=True)
 
@@ -277,6 +278,24 @@ def _number_share(paste: PasteSection) -> float:
     from pastex.engine.packing import number_share
 
     return number_share(paste.diameters, paste.small_share, paste.basis)
+
+
+def refill_chunks(case: ExtrusionCase, sub: int, dt: float) -> list[int]:
+    """DEM steps of each piece a snapshot's ``sub`` steps are run in, with a
+    refill of the insertion box after each (force drive; the ram drive: one).
+
+    Refilled once per interval, the box emptied by the paste's travel and
+    the refill dropped a layer of loose spheres behind it, which the drive
+    accelerated in free flight onto the paste: the kinetic energy rose from
+    0.02 to 58 after the first refill on the model-choice reference. The seed
+    refills every step; ``drive.refill_period`` (default a strain of 0.02 at
+    the die shear-rate estimate) keeps each refill to a few spheres.
+    """
+    if case.drive.kind != "force":
+        return [sub]
+    period = case.drive.refill_period or 0.02 / characteristic_rate(case)
+    m = max(1, min(sub, int(round(sub * dt / period))))
+    return [len(piece) for piece in np.array_split(np.arange(sub), m)]
 
 
 def characteristic_rate(case: ExtrusionCase) -> float:
@@ -1230,6 +1249,16 @@ class ExtrusionRun:
         self.eng.command("group pastex_new delete")
         return len(cand)
 
+    def _refill_between(self) -> int:
+        """A refill within an interval (force drive): the box topped up, the
+        new paste given its drag; the number inserted."""
+        if self.case.drive.kind != "force":
+            return 0
+        n = self._refill()
+        if n:
+            self.coupler.refresh()
+        return n
+
     def _refill_share(self, deficit: float) -> float:
         """Number share of small spheres to draw for a refill of ``deficit`` [d^3].
 
@@ -1351,6 +1380,7 @@ class ExtrusionRun:
         hydro = " c_pastex_sh[1] c_pastex_sh[2] c_pastex_sh[3]" if self.has_hydro else ""
         self.eng.command(f"fix pastex_saavg pastex_paste ave/atom {every} {sub // every} {sub} "
                          "c_pastex_sa[1] c_pastex_sa[2] c_pastex_sa[3] c_pastex_sa[4]" + hydro)
+        chunks = refill_chunks(case, sub, plan.dt)
         if ckpt is not None:
             ckpt.plan(n_int, advise_cost(case))
         dt = plan.dt
@@ -1382,23 +1412,30 @@ class ExtrusionRun:
         for k in range(k0, n_int):
             interval.reset()
             vol_before = self.extruded_volume
-            for _ in range(case.run.samples_per_interval):
-                with self.watchdog.guard(steps, steps * dt):
-                    self.coupler.advance(sub)
-                self._ran = True
-                steps += sub
+            inserted = 0
+            for j in range(case.run.samples_per_interval):
+                for c, n in enumerate(chunks):
+                    with self.watchdog.guard(steps, steps * dt):
+                        self.coupler.advance(n)
+                    self._ran = True
+                    steps += n
+                    if c < len(chunks) - 1:
+                        inserted += self._refill_between()
                 binners = (interval, mean) if k >= avg_start else (interval,)
                 a = self._snapshot(binners, steps)
+                if j < case.run.samples_per_interval - 1:
+                    inserted += self._refill_between()
             t = steps * dt
             # before the removal: paste through a wall must not leave as extrudate
             self.watchdog.check_engine(steps, t)
             removed = self._remove_extrudate()
-            inserted = self._refill() if case.drive.kind == "force" else 0
-            if removed or inserted:
+            last = self._refill() if case.drive.kind == "force" else 0
+            inserted += last
+            if removed or last:
                 self.coupler.refresh()
             f = interval.fields(self.cell_volume)
             x_start = self._x_start(t)
-            row = {"time": t, "particles": int(len(a["x"]) - removed + inserted),
+            row = {"time": t, "particles": int(len(a["x"]) - removed + last),
                    "removed": removed, "inserted": inserted,
                    "flow_rate": (self.extruded_volume - vol_before) / (steps_per_interval * dt)}
             if case.drive.kind == "force":
