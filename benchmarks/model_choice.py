@@ -153,7 +153,8 @@ TOLERANCE = 0.05
 METRICS = ("die_velocity", "pressure_drop_total", "extrudate_volume_fraction")
 #: bumped when a fix in pastex changes the trajectories of these runs; each
 #: stored run keeps the revision it was made with (none stored: 1).
-#: 2: the force drive's refills clear of the walls (they overlapped them)
+#: 2: the force drive's box refilled every drive.refill_period (it was
+#: once an interval) and clear of the walls (it overlapped them)
 REVISION = 2
 
 
