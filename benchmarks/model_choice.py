@@ -41,7 +41,10 @@ to ``benchmarks/model_choice_runs/NAME.json`` (``--store``), which is kept
 with the code: a run whose case is stored is read, not rerun, so the study
 can be split over machines and sessions that do not share ``--out``, a few
 runs at a time (``--only``, ``--seeds``; ``--missing`` lists what is left
-with ``pastex advise``'s estimate of each).
+with ``pastex advise``'s estimate of each). A stored run made before a fix
+that changed the runs (an older :data:`REVISION`) is run again when asked
+for, and its record kept aside as ``NAME.rN.json``: until every variant is
+rerun, each is compared with the reference runs of its own revision.
 Error of a variant = (mean over seeds - reference mean) / reference mean of
 the die velocity, the total pressure drop and the extrudate volume fraction,
 with its 3-standard-error band (the two means' standard errors combined);
@@ -178,13 +181,15 @@ def run_name(variant: str, seed: int) -> str:
     return f"{variant.replace('/', '_')}_s{seed}"
 
 
-def stored(store: Path, name: str, text: str) -> dict | None:
-    """The stored summary of run ``name``, if its stored case is ``text``."""
+def stored(store: Path, name: str, text: str, revision: int | None = None) -> dict | None:
+    """The stored summary of run ``name``, if its stored case is ``text``
+    (and, given a ``revision``, it was made with that one)."""
     path = store / f"{name}.json"
     if not path.is_file():
         return None
     record = json.loads(path.read_text())
-    if record["case"] != text:
+    if record["case"] != text or (revision is not None
+                                  and record.get("revision", 1) != revision):
         return None
     # the machine's speed when the run was made, where it was measured
     speeds = (record.get("machine_speed") or {}).get("particle_steps_per_cpu_s")
@@ -214,20 +219,27 @@ def store_run(store: Path, name: str, text: str, summary: dict, speeds,
     and after it, :func:`machine_speed`) and the :data:`REVISION` it was made
     with in the store, atomically."""
     store.mkdir(parents=True, exist_ok=True)
+    path = store / f"{name}.json"
+    if path.is_file():
+        # a run of an older revision is kept aside (NAME.rN.json), not lost:
+        # the variants made with it are compared with it
+        old = json.loads(path.read_text())
+        if old.get("revision", 1) != revision and old["case"] == text:
+            path.replace(store / f"{name}.r{old.get('revision', 1)}.json")
     record = {"case": text, "summary": summary, "revision": revision}
     if speeds:
         record["machine_speed"] = {"particle_steps_per_cpu_s": [float(s) for s in speeds],
                                    "measured": time.strftime("%Y-%m-%dT%H:%M:%S")}
     tmp = store / f".{name}.json.tmp"
     tmp.write_text(json.dumps(record, indent=1) + "\n")
-    tmp.replace(store / f"{name}.json")
+    tmp.replace(path)
 
 
 def run_one(out: Path, store: Path, variant: str, seed: int, duration: float) -> dict:
     """One run (or its stored result)."""
     name = run_name(variant, seed)
     text = case_text(variant, seed, duration)
-    known = stored(store, name, text)
+    known = stored(store, name, text, revision=REVISION)
     if known is not None:
         return known
     target = out / name
@@ -284,7 +296,7 @@ def missing(store: Path, jobs, duration: float) -> list[dict]:
     rows = []
     for variant, seed in jobs:
         name, text = run_name(variant, seed), case_text(variant, seed, duration)
-        if stored(store, name, text) is None:
+        if stored(store, name, text, revision=REVISION) is None:
             advice = pastex.advise(tomllib.loads(text))
             rows.append({"run": name, "estimated_wall_time_s": advice.get("estimated_wall_time_s")})
     return rows

@@ -172,3 +172,21 @@ def test_a_variant_is_compared_with_the_reference_of_its_revision(study, tmp_pat
         (store / f"reference_s{seed}.r1.json").unlink()
     mixed = mod.chart_rows(mod.stored_results(store, 160.0))[0]
     assert mixed["revision"] == [1] and mixed["against_revision"] == [2]
+
+
+def test_a_run_of_an_older_revision_runs_again_and_is_kept_aside(study, tmp_path):
+    mod, calls = study
+    out, store = tmp_path / "runs", tmp_path / "store"
+    out.mkdir()
+    text = mod.case_text("reference", 1, 160.0)
+    mod.store_run(store, "reference_s1", text, {"die_velocity": 0.5}, None, revision=1)
+    again = mod.run_one(out, store, "reference", 1, 160.0)
+    assert len(calls) == 1 and again["revision"] == mod.REVISION
+    kept = json.loads((store / "reference_s1.r1.json").read_text())
+    assert kept["summary"] == {"die_velocity": 0.5} and kept["revision"] == 1
+    results = mod.stored_results(store, 160.0)
+    assert results["reference@r1"][0]["die_velocity"] == 0.5
+    assert results["reference"][0]["revision"] == mod.REVISION
+    # read, not rerun, once it is of this revision
+    mod.run_one(out, store, "reference", 1, 160.0)
+    assert len(calls) == 1
