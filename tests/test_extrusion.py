@@ -383,3 +383,29 @@ def test_the_box_is_refilled_at_the_refill_period():
     d["drive"] = {"kind": "ram", "ram_velocity": 0.01}
     _, case = load_case(data=d)
     assert extrusion.refill_chunks(case, sub, dt) == [sub]
+
+
+def test_the_insertion_box_keeps_its_paste_while_the_billet_compacts(tmp_path):
+    """A loose billet (phi_0 0.5, below jamming) compacts under the drive
+    and empties the back of the insertion box; refilled every
+    drive.refill_period the box holds its paste, and the drive (F x spheres
+    in the box) with it. Refilled once per interval it fell to 0.54 of its
+    first count within 2 time units (148, 103, 86, 85) and each refill
+    dropped a loose layer into free flight; now 0.89 (157, 140, 139, 140)."""
+    import csv
+
+    d = case_data(seed=2, duration=2.0, intervals=4)
+    d["die"]["depth"] = 3.0
+    d["paste"]["fill_fraction"] = 0.5
+    d["run"].update(compaction_steps=2000, field_frames=0)
+    case = tmp_path / "box.toml"
+    case.write_text("\n".join(
+        [f"scene = {json.dumps(d['scene'])}", f"seed = {d['seed']}"]
+        + [line for sec, vals in d.items() if isinstance(vals, dict)
+           for line in [f"[{sec}]"] + [f"{k} = {json.dumps(v)}" for k, v in vals.items()]]))
+    out = tmp_path / "out"
+    assert main(["run", str(case), "--out", str(out), "--quiet"]) == 0
+    rows = list(csv.DictReader(open(out / "timeseries.csv")))
+    drive = np.array([float(r["drive_force"]) for r in rows])
+    assert sum(int(r["inserted"]) for r in rows) > 100           # the billet compacted
+    assert drive.min() > 0.8 * drive[0], drive
