@@ -409,3 +409,11 @@ def test_the_insertion_box_keeps_its_paste_while_the_billet_compacts(tmp_path):
     drive = np.array([float(r["drive_force"]) for r in rows])
     assert sum(int(r["inserted"]) for r in rows) > 100           # the billet compacted
     assert drive.min() > 0.8 * drive[0], drive
+    # the box's fill is reported, and its shortfall said: over these first 2
+    # time units the compacting billet outruns the refill (0.41 -> 0.31 by
+    # volume; 0.43 -> 0.37 with drive.refill_period = 0.02)
+    held = np.array([float(r["insertion_box_volume_fraction"]) for r in rows])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["insertion_box_volume_fraction"] == pytest.approx(held[2:].mean())
+    assert 0.2 < held.min() < 0.45
+    assert any("insertion box held" in w for w in summary["warnings"])

@@ -1439,8 +1439,12 @@ class ExtrusionRun:
                    "removed": removed, "inserted": inserted,
                    "flow_rate": (self.extruded_volume - vol_before) / (steps_per_interval * dt)}
             if case.drive.kind == "force":
-                n_box = int((a["x"][:, 0] < self.x_back + case.insertion_length).sum())
-                row["drive_force"] = case.drive.force * n_box
+                box = a["x"][:, 0] < self.x_back + case.insertion_length
+                row["drive_force"] = case.drive.force * int(box.sum())
+                # what the refills hold the box at (the seed: the fill fraction)
+                row["insertion_box_volume_fraction"] = float(
+                    (4.0 / 3.0 * np.pi * a["radius"][box] ** 3).sum()
+                    / (case.insertion_length * ram_area))
             else:
                 contact = -float(self.eng.lmp.extract_compute("pastex_ramf", 0, 0))
                 pore = self.coupler.ram_pore_force() if self.coupler.enabled else 0.0
@@ -1672,6 +1676,21 @@ class ExtrusionRun:
             out["ram_velocity"] = case.drive.ram_velocity
         else:
             out["drive_force"] = float(np.mean([r["drive_force"] for r in win]))
+            # (rows of a checkpoint written before the box's fill was kept have none)
+            held = [r["insertion_box_volume_fraction"] for r in win
+                    if "insertion_box_volume_fraction" in r]
+            out["insertion_box_volume_fraction"] = box_fill = (float(np.mean(held)) if held
+                                                               else math.nan)
+            if math.isfinite(box_fill) and box_fill < 0.9 * case.paste.fill_fraction:
+                # the drive is F x the spheres in the box: a box the refills do
+                # not keep full drives the paste less than the case says
+                out["warnings"].append(
+                    f"the insertion box held phi = {box_fill:.3g} on average against "
+                    f"paste.fill_fraction = {case.paste.fill_fraction:g}: the drive was short "
+                    "by as much; lower drive.refill_period, or run longer (a billet still "
+                    "compacting outruns the refill)")
+                print(f"pastex extrusion: warning: {out['warnings'][-1]}", file=sys.stderr,
+                      flush=True)
         if self.coupler.enabled:
             out.update(self._migration(out))
         # every particle is in the barrel or was removed as extrudate (ram
