@@ -374,25 +374,24 @@ def compare(results: dict, variant: str, against: str) -> dict:
 def stored_results(store: Path, duration: float) -> dict:
     """Every run in the store of this benchmark's cases at ``duration``:
     ``{variant: [summary, ...]}`` in seed order, whatever seeds were run (a
-    run whose stored case is not today's is left out); runs of an older
-    revision kept aside when their variant was rerun (``NAME_sK.rN.json``)
-    as ``{"variant@rN": [...]}``."""
+    run whose stored case is not today's is left out). Runs of the newest
+    revision a variant has are ``variant``; its runs of older ones, kept
+    aside when they were rerun (``NAME_sK.rN.json``) or not rerun yet, are
+    ``"variant@rN"`` (one run per seed and revision)."""
     out = {}
     for v in VARIANTS:
         prefix = run_name(v, 0)[:-1]            # "kn_4_s"
-        tails = [f.stem[len(prefix):] for f in store.glob(f"{prefix}*.json")]
-        kept = {}
-        for tail in tails:
-            seed, _, rev = tail.partition(".r")
-            if seed.isdigit() and (rev.isdigit() or not rev):
-                kept.setdefault(rev, []).append(int(seed))
-        for rev, seeds in sorted(kept.items()):
-            suffix = f".r{rev}" if rev else ""
-            found = [x for x in (stored(store, run_name(v, s) + suffix,
-                                        case_text(v, s, duration)) for s in sorted(seeds))
-                     if x is not None]
-            if found:
-                out[v + (f"@r{rev}" if rev else "")] = found
+        by_revision: dict[int, dict[int, dict]] = {}
+        for f in sorted(store.glob(f"{prefix}*.json")):
+            seed, _, rev = f.stem[len(prefix):].partition(".r")
+            if not seed.isdigit() or not (rev.isdigit() or not rev):
+                continue
+            x = stored(store, f.stem, case_text(v, int(seed), duration))
+            if x is not None:
+                by_revision.setdefault(int(x["revision"]), {}).setdefault(int(seed), x)
+        for i, rev in enumerate(sorted(by_revision, reverse=True)):
+            runs = [by_revision[rev][seed] for seed in sorted(by_revision[rev])]
+            out[v if i == 0 else f"{v}@r{rev}"] = runs
     return out
 
 

@@ -190,3 +190,19 @@ def test_a_run_of_an_older_revision_runs_again_and_is_kept_aside(study, tmp_path
     # read, not rerun, once it is of this revision
     mod.run_one(out, store, "reference", 1, 160.0)
     assert len(calls) == 1
+
+
+def test_a_reference_rerun_in_part_splits_by_revision(study, tmp_path):
+    """One reference seed rerun after a fix, the other not yet: the rerun
+    seed is the reference, both old ones its revision-1 runs (the variants
+    of revision 1 are compared with those), none counted twice."""
+    mod, _ = study
+    store = tmp_path / "store"
+    for seed in (1, 2):
+        mod.store_run(store, f"reference_s{seed}", mod.case_text("reference", seed, 160.0),
+                      {"die_velocity": 0.1 * seed}, None, revision=1)
+    mod.store_run(store, "reference_s1", mod.case_text("reference", 1, 160.0),
+                  {"die_velocity": 0.5}, None, revision=2)
+    results = mod.stored_results(store, 160.0)
+    assert [s["die_velocity"] for s in results["reference"]] == [0.5]
+    assert [s["die_velocity"] for s in results["reference@r1"]] == [0.1, 0.2]

@@ -1224,8 +1224,8 @@ class ExtrusionRun:
         box_vol = L * g.barrel_width * g.depth
         held = (4 / 3 * np.pi * radius[in_box] ** 3).sum()
         deficit = self.case.paste.fill_fraction * box_vol - held
-        if deficit <= 0:
-            return 0
+        if deficit < np.pi / 6 * min(self.diam) ** 3:
+            return 0            # not one sphere short (most refills of a steady run)
         # the walls' and back plate's spheres are avoided too: a large sphere
         # centred half a small diameter from a wall overlapped it by a
         # quarter of d, and the spring released that energy at every refill
@@ -1681,14 +1681,15 @@ class ExtrusionRun:
                     if "insertion_box_volume_fraction" in r]
             out["insertion_box_volume_fraction"] = box_fill = (float(np.mean(held)) if held
                                                                else math.nan)
-            if math.isfinite(box_fill) and box_fill < 0.9 * case.paste.fill_fraction:
+            if math.isfinite(box_fill) and box_fill < 0.8 * case.paste.fill_fraction:
                 # the drive is F x the spheres in the box: a box the refills do
                 # not keep full drives the paste less than the case says
                 out["warnings"].append(
                     f"the insertion box held phi = {box_fill:.3g} on average against "
-                    f"paste.fill_fraction = {case.paste.fill_fraction:g}: the drive was short "
-                    "by as much; lower drive.refill_period, or run longer (a billet still "
-                    "compacting outruns the refill)")
+                    f"paste.fill_fraction = {case.paste.fill_fraction:g}: the drive (F x "
+                    "spheres in the box) was short of a full box's; a billet still "
+                    "compacting outruns the refill (run longer), and a shorter "
+                    "drive.refill_period fills the box closer")
                 print(f"pastex extrusion: warning: {out['warnings'][-1]}", file=sys.stderr,
                       flush=True)
         if self.coupler.enabled:
