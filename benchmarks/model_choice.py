@@ -67,6 +67,7 @@ Usage::
 
     python benchmarks/model_choice.py --out runs/model_choice [--seeds 1 2 3]
         [--workers 2] [--only hmin0.02 cheap ...] [--duration 160] [--missing]
+        [--chart]
 """
 
 from __future__ import annotations
@@ -506,6 +507,8 @@ def main(argv=None):
                     help="where finished runs are kept (case and summary, one JSON each)")
     ap.add_argument("--missing", action="store_true",
                     help="list the runs not in the store with their estimates, run nothing")
+    ap.add_argument("--chart", action="store_true",
+                    help="rebuild the chart and its JSON from the store, run nothing")
     ap.add_argument("--index-runs", nargs="+", metavar="RUN",
                     help="measure this machine's speed now and keep it with these stored "
                     "runs (e.g. coupled_s1) that have none: only for runs made on this "
@@ -527,10 +530,11 @@ def main(argv=None):
         print(json.dumps({"missing": rows, "estimated_cpu_time_s": sum(
             r["estimated_wall_time_s"] for r in rows)}))
         return
-    args.out.mkdir(parents=True, exist_ok=True)
-    with ThreadPoolExecutor(args.workers) as pool:
-        list(pool.map(lambda j: run_one(args.out, args.store, j[0], j[1], args.duration),
-                      jobs))
+    if not args.chart:
+        args.out.mkdir(parents=True, exist_ok=True)
+        with ThreadPoolExecutor(args.workers) as pool:
+            list(pool.map(lambda j: run_one(args.out, args.store, j[0], j[1], args.duration),
+                          jobs))
     # the chart holds every stored run of these cases, not only the ones run now
     # (each finished run is stored: the store is the whole record)
     results = stored_results(args.store, args.duration)

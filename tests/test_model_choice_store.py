@@ -206,3 +206,22 @@ def test_a_reference_rerun_in_part_splits_by_revision(study, tmp_path):
     results = mod.stored_results(store, 160.0)
     assert [s["die_velocity"] for s in results["reference"]] == [0.5]
     assert [s["die_velocity"] for s in results["reference@r1"]] == [0.1, 0.2]
+
+
+def test_the_chart_is_rebuilt_from_the_store_without_running(study, tmp_path, monkeypatch):
+    mod, calls = study
+    store = tmp_path / "store"
+    written = {}
+    monkeypatch.setattr(mod, "chart", lambda rows, path: written.setdefault("rows", rows))
+    monkeypatch.setattr(mod, "ROOT", tmp_path)
+    (tmp_path / "benchmarks").mkdir()
+    for seed in (1, 2):
+        for v, dv in (("reference", 0.1), ("depth3", 0.11)):
+            mod.store_run(store, mod.run_name(v, seed), mod.case_text(v, seed, 160.0),
+                          {"die_velocity": dv * seed, "pressure_drop_total": 2.0,
+                           "extrudate_volume_fraction": 0.6, "production_wall_time_s": 10.0},
+                          None, revision=1)        # older than this revision: not rerun
+    mod.main(["--out", str(tmp_path / "runs"), "--store", str(store), "--chart"])
+    assert calls == [] and not (tmp_path / "runs").exists()
+    assert [r["variant"] for r in written["rows"]] == ["depth3"]
+    assert written["rows"][0]["die_velocity_error"] == pytest.approx(0.1)
