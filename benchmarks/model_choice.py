@@ -158,7 +158,9 @@ METRICS = ("die_velocity", "pressure_drop_total", "extrudate_volume_fraction")
 #: bumped when a fix in pastex changes the trajectories of these runs; each
 #: stored run keeps the revision it was made with (none stored: 1).
 #: 2: the force drive's box refilled every drive.refill_period (it was
-#: once an interval) and clear of the walls (it overlapped them)
+#: once an interval) and clear of the walls (it overlapped them); the first
+#: runs of it (code of 0c34ec5) refilled a box less than one small sphere
+#: short too (72dddef skips those): at most a sphere a refill apart
 REVISION = 2
 
 
