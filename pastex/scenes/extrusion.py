@@ -628,25 +628,33 @@ def random_fill(lo, hi, diameters, small_share, rng, target_fraction, depth,
     n_target = _sphere_count(target_fraction * box_vol, diameters, small_share)
     have = np.zeros(2)
     batch = max(64, int(target_fraction * box_vol / (np.pi / 6 * np.mean(np.power(diameters, 3))) / 4))
+    tree = None
     for _ in range(batches):
         if placed >= target_fraction * box_vol:
             break
         share, missing = _share_to_draw(small_share, n_target, have)
         cand = lo + rng.random((batch, 3)) * (hi - lo)
         rc = 0.5 * np.where(rng.random(batch) < share, diameters[0], diameters[1])
-        allp = np.concatenate([pos, cand]) - origin
-        allp[:, 2] = np.mod(allp[:, 2], depth)
-        allr = np.concatenate([rad, rc])
-        pairs = cKDTree(allp, boxsize=boxsize).query_pairs(cut, output_type="ndarray")
+        cp = cand - origin
+        cp[:, 2] = np.mod(cp[:, 2], depth)
         keep = np.ones(batch, bool)
+        # candidates against the spheres present (their tree kept while none
+        # is added: the pairs among those are never listed), then among
+        # themselves, the later of two overlapping ones dropped
+        if len(pos) and (tree is None or tree.n != len(pos)):
+            pp = pos - origin
+            pp[:, 2] = np.mod(pp[:, 2], depth)
+            tree = cKDTree(pp, boxsize=boxsize)
+        ctree = cKDTree(cp, boxsize=boxsize)
+        if len(pos):
+            near = ctree.sparse_distance_matrix(tree, cut, output_type="ndarray")
+            keep[near["i"][near["v"] < rc[near["i"]] + rad[near["j"]] + gap]] = False
+        pairs = ctree.query_pairs(2 * r_max + gap, output_type="ndarray")
         if len(pairs):
-            d = allp[pairs[:, 0]] - allp[pairs[:, 1]]
+            d = cp[pairs[:, 0]] - cp[pairs[:, 1]]
             d[:, 2] -= depth * np.round(d[:, 2] / depth)
-            hit = np.linalg.norm(d, axis=1) < allr[pairs[:, 0]] + allr[pairs[:, 1]] + gap
-            p = np.sort(pairs[hit], axis=1)
-            # candidate hitting an old sphere, or the later of two candidates
-            bad = p[:, 1][p[:, 1] >= len(pos)] - len(pos)
-            keep[bad] = False
+            hit = np.linalg.norm(d, axis=1) < rc[pairs[:, 0]] + rc[pairs[:, 1]] + gap
+            keep[np.max(pairs[hit], axis=1)] = False
         # no size beyond its count (a batch is large against the last few missing)
         small = np.isclose(rc, 0.5 * diameters[0])
         rank = np.where(small, np.cumsum(small & keep), np.cumsum(~small & keep))
