@@ -541,15 +541,19 @@ def main(argv=None):
     # (each finished run is stored: the store is the whole record)
     results = stored_results(args.store, args.duration)
     rows = chart_rows(results)
+    # the reference most rows were compared with (its band is what they resolve
+    # to; a reference partly rerun after a fix is not yet theirs)
+    keys = [same_revision(results, "reference", r["revision"]) for r in rows]
+    reference = results[max(set(keys), key=keys.count) if keys else "reference"]
     chart(rows, ROOT / "docs" / "figures" / "model_choice.png")
     if args.store.resolve() == STORE.resolve():
         # what pastex advise reads: only from the store kept with the code
-        ADVICE_DATA.write_text(json.dumps(advice_data(rows, args.duration,
-                                                      results["reference"]), indent=1) + "\n")
+        ADVICE_DATA.write_text(json.dumps(advice_data(rows, args.duration, reference),
+                                          indent=1) + "\n")
     # what a fix did to the reference: its rerun against the runs kept aside
     fixes = [compare(results, "reference", key) | {"against": key}
              for key in results if key.startswith("reference@r")]
-    line = {"rows": rows, "reference_seeds": len(results["reference"]),
+    line = {"rows": rows, "reference_seeds": len(reference),
             "reference_reruns": fixes,
             "duration": args.duration,
             "cheapest_within_5_percent": min(

@@ -54,9 +54,11 @@ def test_the_shipped_chart_is_the_stored_runs():
     shipped = model_choice.chart()
     assert shipped is not None and shipped["tolerance"] == 0.05
     results = bench.stored_results(bench.STORE, shipped["duration"])
-    assert len(results.get("reference", [])) >= 2
-    expected = bench.advice_data(bench.chart_rows(results), shipped["duration"],
-                                 results["reference"])
+    rows = bench.chart_rows(results)
+    keys = [bench.same_revision(results, "reference", r["revision"]) for r in rows]
+    reference = results[max(set(keys), key=keys.count)]
+    assert len(reference) >= 2
+    expected = bench.advice_data(rows, shipped["duration"], reference)
     assert json.loads(json.dumps(expected)) == shipped
     # (runs kept aside when their variant was rerun, "NAME@rN", are no rows)
     assert {r["variant"] for r in shipped["rows"]} == \
