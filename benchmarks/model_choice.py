@@ -451,7 +451,8 @@ def chart(rows: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
     from matplotlib.ticker import FixedLocator, FormatStrFormatter, NullLocator
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 5.0), sharex=True)
+    legend_rows = math.ceil((len(rows) + 1) / 2)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2 + 0.2 * legend_rows), sharex=True)
     costs = [r["cost_vs_reference"] for r in rows] or [1.0]
     ticks = [t for t in (0.1, 0.2, 0.3, 0.5, 0.7, 1, 2, 3, 5, 10)
              if 0.7 * min(costs) <= t <= 1.4 * max(costs)]
@@ -489,10 +490,11 @@ def chart(rows: list[dict], path: Path) -> None:
         ax.set_ylabel(f"{label}: error against the reference [%]")
     # one legend for both panels, below them (inside, it hid markers)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    # two columns: the labels carry their notes (steadiness, seeds, revision)
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
     fig.suptitle("Model choice on the small die at the seed's Case A settings "
                  "(mean over seeds, 3-SE bars; hollow: runs not steady)")
-    fig.tight_layout(rect=(0, 0.05 + 0.025 * ((len(rows) + 1) // 4), 1, 1))
+    fig.tight_layout(rect=(0, 0.2 * legend_rows / (4.2 + 0.2 * legend_rows) + 0.01, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
 
