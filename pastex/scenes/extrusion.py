@@ -1228,9 +1228,8 @@ class ExtrusionRun:
         x, radius = every["x"], every["radius"]
         h0 = 0.5 * g.barrel_width
         x0 = self.x_back
-        in_box = paste & (x[:, 0] < x0 + L)
+        in_box, held = self._box_content(x, radius, paste)
         box_vol = L * g.barrel_width * g.depth
-        held = (4 / 3 * np.pi * radius[in_box] ** 3).sum()
         deficit = self.case.paste.fill_fraction * box_vol - held
         if deficit < np.pi / 6 * min(self.diam) ** 3:
             return 0            # not one sphere short (most refills of a steady run)
@@ -1256,6 +1255,12 @@ class ExtrusionRun:
         self.eng.command("group pastex_paste type 1 2")
         self.eng.command("group pastex_new delete")
         return len(cand)
+
+    def _box_content(self, x, radius, paste=True):
+        """Which of the spheres ``paste`` selects have their centre in the
+        insertion box, and their volume [d^3]."""
+        in_box = paste & (x[:, 0] < self.x_back + self.case.insertion_length)
+        return in_box, float((4.0 / 3.0 * np.pi * radius[in_box] ** 3).sum())
 
     def _refill_between(self) -> int:
         """A refill within an interval (force drive): the box topped up, the
@@ -1447,12 +1452,10 @@ class ExtrusionRun:
                    "removed": removed, "inserted": inserted,
                    "flow_rate": (self.extruded_volume - vol_before) / (steps_per_interval * dt)}
             if case.drive.kind == "force":
-                box = a["x"][:, 0] < self.x_back + case.insertion_length
+                box, held = self._box_content(a["x"], a["radius"])
                 row["drive_force"] = case.drive.force * int(box.sum())
                 # what the refills hold the box at (the seed: the fill fraction)
-                row["insertion_box_volume_fraction"] = float(
-                    (4.0 / 3.0 * np.pi * a["radius"][box] ** 3).sum()
-                    / (case.insertion_length * ram_area))
+                row["insertion_box_volume_fraction"] = held / (case.insertion_length * ram_area)
             else:
                 contact = -float(self.eng.lmp.extract_compute("pastex_ramf", 0, 0))
                 pore = self.coupler.ram_pore_force() if self.coupler.enabled else 0.0
