@@ -149,3 +149,18 @@ def test_the_cohesive_billet_at_the_slowest_ram_is_advised_to_couple():
     r = pastex.advise(plain)["regime"]
     assert "cohesive_pressure_estimate" not in r
     assert r["pressure_estimate"] < 0.01 * slow["regime"]["pressure_estimate"]
+
+
+def test_a_loose_force_driven_billet_is_told_it_compacts_before_it_flows():
+    """The seed's Case A billet (phi_0 0.5) carries the drive's pressure only at
+    ~0.56: uncoupled it compacted to 0.59 in the barrel, coupled at Pi ~5e-4 it
+    held 0.55 and extruded denser (docs/coupling.md, 'Which model')."""
+    from pastex.api import load_case
+    from pastex.scenes.regime_advice import LOOSE_BILLET_MARGIN
+
+    loose = pastex.advise(load_case(EXAMPLES / "seed_die.toml"))["regime"]
+    assert loose["volume_fraction"] - 0.5 > LOOSE_BILLET_MARGIN
+    assert sum("compacts before it flows" in n for n in loose["notes"]) == 1
+    # the shipped small die's billet (0.62) is denser than its drive needs: no such note
+    dense = pastex.advise(load_case(EXAMPLES / "small_die.toml"))["regime"]
+    assert not any("compacts before it flows" in n for n in dense["notes"])

@@ -30,6 +30,10 @@ _NEAR_JAMMING_COUNT = 1000
 #: W0/W 2, L/W 0.5, coupled at k x 0.1: ram pressure 6.1 and 7.3 at V = 1/60 and
 #: 0.005, where the rate term is 0.14 and 0.04; docs/phase-migration.md)
 COHESIVE_PRESSURE_FACTOR = 9.8
+#: a force-driven billet further than this below the volume fraction that carries the
+#: drive's pressure compacts before it flows (the model-choice die's phi_0 0.5 against
+#: 0.556: its uncoupled barrel compacted to 0.59, coupled at Pi ~5e-4 it held 0.55)
+LOOSE_BILLET_MARGIN = 0.02
 
 
 def rheometer_regime(case, plan) -> dict:
@@ -102,6 +106,15 @@ def extrusion_regime(case, plan) -> dict:
         notes = ["force drive: the pressure is the drive's and the rate an estimate from "
                  "it (run.rate_estimate); volume_fraction is where the model carries that "
                  "pressure at that rate"]
+        phi_0 = paste.fill_fraction
+        if phi - phi_0 > LOOSE_BILLET_MARGIN:
+            notes.append(f"the billet (phi_0 = {phi_0:g}) is below the {phi:.3g} at which it "
+                         "carries the drive's pressure: it compacts before it flows, which "
+                         "the uncoupled model does freely by destroying liquid "
+                         "(fluid_created_total < 0) and a coupled billet only as fast as the "
+                         "liquid drains; at small Pi the two give different die velocities "
+                         "and extrudates (docs/coupling.md, 'Which model'): couple if the "
+                         "extrudate's composition matters")
     else:
         phi_0 = paste.fill_fraction
         out = regime_summary(phi_0, *args)
