@@ -444,6 +444,10 @@ def advice_data(rows: list[dict], duration: float, reference: list[dict]) -> dic
     }
 
 
+#: one marker per variant row with the 20 colours of tab20: no two rows look alike
+MARKERS = "osD^v<>p*hXPd8H"
+
+
 def chart(rows: list[dict], path: Path) -> None:
     import matplotlib
 
@@ -452,7 +456,7 @@ def chart(rows: list[dict], path: Path) -> None:
     from matplotlib.ticker import FixedLocator, FormatStrFormatter, NullLocator
 
     legend_rows = math.ceil((len(rows) + 1) / 2)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2 + 0.2 * legend_rows), sharex=True)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.6 + 0.2 * legend_rows), sharex=True)
     costs = [r["cost_vs_reference"] for r in rows] or [1.0]
     ticks = [t for t in (0.1, 0.2, 0.3, 0.5, 0.7, 1, 2, 3, 5, 10)
              if 0.7 * min(costs) <= t <= 1.4 * max(costs)]
@@ -473,8 +477,8 @@ def chart(rows: list[dict], path: Path) -> None:
             if r["against_revision"] != r["revision"]:
                 notes.append(f"against revision {r['against_revision']}")
             ax.errorbar(r["cost_vs_reference"], 100 * r[f"{m}_error"],
-                        yerr=100 * r[f"{m}_band"], fmt="osD^v<>p*h"[i % 10], capsize=3,
-                        color=f"C{i % 10}", mfc=None if steady else "none",
+                        yerr=100 * r[f"{m}_band"], fmt=MARKERS[i % len(MARKERS)], capsize=3,
+                        color=plt.get_cmap("tab20")(i % 20), mfc=None if steady else "none",
                         label=r["variant"] + (f" ({'; '.join(notes)})" if notes else ""))
         ax.axhspan(-5, 5, color="0.9", zorder=0, label="within 5%")
         ax.axhline(0, color="0.5", lw=0.8)
@@ -487,14 +491,15 @@ def chart(rows: list[dict], path: Path) -> None:
         ax.set_xlabel("production wall time / reference's [-]" + (
             "" if basis == {"machine speed"} else
             "\n(machines of unknown speed: wall times as measured)"))
-        ax.set_ylabel(f"{label}: error against the reference [%]")
+        ax.set_ylabel(f"{label} error [%]")
+        ax.set_title(f"{label} against the reference", fontsize=10)
     # one legend for both panels, below them (inside, it hid markers)
     handles, labels = axes[0].get_legend_handles_labels()
     # two columns: the labels carry their notes (steadiness, seeds, revision)
     fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
-    fig.suptitle("Model choice on the small die at the seed's Case A settings "
-                 "(mean over seeds, 3-SE bars; hollow: runs not steady)")
-    fig.tight_layout(rect=(0, 0.2 * legend_rows / (4.2 + 0.2 * legend_rows) + 0.01, 1, 1))
+    fig.suptitle("Model choice on the small die at the seed's Case A settings\n"
+                 "(mean over seeds, 3-SE bars; hollow: runs not steady)", fontsize=11)
+    fig.tight_layout(rect=(0, 0.2 * legend_rows / (4.6 + 0.2 * legend_rows) + 0.01, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
 
