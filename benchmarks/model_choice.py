@@ -47,7 +47,9 @@ for, and its record kept aside as ``NAME.rN.json``: until every variant is
 rerun, each is compared with the reference runs of its own revision.
 Error of a variant = (mean over seeds - reference mean) / reference mean of
 the die velocity, the total pressure drop and the extrudate volume fraction,
-with its 3-standard-error band (the two means' standard errors combined);
+with its 3-standard-error band (the two means' standard errors combined;
+each the larger of its scatter over seeds and its runs' within-run errors
+pooled, :func:`runs_mean_se`: a row of one seed has a band from its window);
 cost = production wall time over the reference's, each scaled by its
 machine's speed where every run involved has it stored (the median of three
 ``pastex advise`` probes of the reference's force field, before and after the
@@ -87,6 +89,7 @@ import numpy as np
 
 from pastex.case import derived_case
 from pastex.model_choice import verdict
+from pastex.scenes.common import block_mean
 
 ROOT = Path(__file__).resolve().parent.parent
 BASE = ROOT / "examples" / "small_die.toml"
@@ -162,6 +165,9 @@ METRICS = ("die_velocity", "pressure_drop_total", "extrudate_volume_fraction")
 #: runs of it (code of 0c34ec5) refilled a box less than one small sphere
 #: short too (72dddef skips those): at most a sphere a refill apart
 REVISION = 2
+#: the figures whose averaging window is kept with each run (its per-interval
+#: values from timeseries.csv) for the within-run standard error
+WINDOW_METRICS = METRICS[:2]
 
 
 def merged(base: dict, change: dict) -> dict:
@@ -196,7 +202,37 @@ def stored(store: Path, name: str, text: str, revision: int | None = None) -> di
         return None
     # the machine's speed when the run was made, where it was measured
     speeds = (record.get("machine_speed") or {}).get("particle_steps_per_cpu_s")
-    return {**record["summary"], "machine_speed": speeds, "revision": record.get("revision", 1)}
+    return {**record["summary"], "machine_speed": speeds, "revision": record.get("revision", 1),
+            "window": record.get("window")}
+
+
+def window_series(run_dir: Path) -> dict | None:
+    """The averaging window's per-interval values of :data:`WINDOW_METRICS`
+    in a finished run's ``timeseries.csv`` (the rows after the summary's
+    ``averaged_time[0]``); None without them."""
+    import csv
+
+    summary = json.loads((run_dir / "summary.json").read_text())
+    start = (summary.get("averaged_time") or [None])[0]
+    path = run_dir / "timeseries.csv"
+    if start is None or not path.is_file():
+        return None
+    with path.open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if float(r["time"]) > float(start) + 1e-9]
+    if not rows or any(m not in rows[0] for m in WINDOW_METRICS):
+        return None
+    return {m: [float(r[m]) for r in rows] for m in WINDOW_METRICS}
+
+
+def within_se(series) -> float:
+    """Standard error of a window's mean from its per-interval values [unit
+    of the values]: the scatter of the means of consecutive pairs (blocks of
+    two, so that neighbouring intervals' correlation does not shrink it);
+    nan with fewer than four intervals or a non-finite one."""
+    x = np.asarray(series if series is not None else [], float)
+    if x.size < 4 or not np.all(np.isfinite(x)):
+        return math.nan
+    return block_mean(x, x.size // 2)[1]
 
 
 def machine_speed(duration: float, probes: int = 3) -> float:
@@ -217,10 +253,11 @@ def machine_speed(duration: float, probes: int = 3) -> float:
 
 
 def store_run(store: Path, name: str, text: str, summary: dict, speeds,
-              revision: int = REVISION) -> None:
+              revision: int = REVISION, window: dict | None = None) -> None:
     """Keep a finished run's case, summary, the machine's speeds (before
-    and after it, :func:`machine_speed`) and the :data:`REVISION` it was made
-    with in the store, atomically."""
+    and after it, :func:`machine_speed`), the :data:`REVISION` it was made
+    with and its averaging window (:func:`window_series`) in the store,
+    atomically."""
     store.mkdir(parents=True, exist_ok=True)
     path = store / f"{name}.json"
     if path.is_file():
@@ -233,9 +270,16 @@ def store_run(store: Path, name: str, text: str, summary: dict, speeds,
     if speeds:
         record["machine_speed"] = {"particle_steps_per_cpu_s": [float(s) for s in speeds],
                                    "measured": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    if window:
+        record["window"] = window
+    write_record(store, name, record)
+
+
+def write_record(store: Path, name: str, record: dict) -> None:
+    """Write a run's record into the store atomically (write, then rename)."""
     tmp = store / f".{name}.json.tmp"
     tmp.write_text(json.dumps(record, indent=1) + "\n")
-    tmp.replace(path)
+    tmp.replace(store / f"{name}.json")
 
 
 def run_one(out: Path, store: Path, variant: str, seed: int, duration: float) -> dict:
@@ -268,8 +312,31 @@ def run_one(out: Path, store: Path, variant: str, seed: int, duration: float) ->
         print(f"{name}: done", file=sys.stderr, flush=True)
         speeds.append(machine_speed(duration))
     summary = json.loads((target / "summary.json").read_text())
-    store_run(store, name, text, summary, speeds)
-    return {**summary, "machine_speed": speeds or None, "revision": REVISION}
+    window = window_series(target)
+    store_run(store, name, text, summary, speeds, window=window)
+    return {**summary, "machine_speed": speeds or None, "revision": REVISION, "window": window}
+
+
+def index_windows(store: Path, out: Path, names) -> None:
+    """Keep with stored runs that have none the averaging window of their
+    run in ``out`` (a run stored by an older version of this script), where
+    that run's case and summary are the stored ones."""
+    for name in names:
+        path, run = store / f"{name}.json", out / name
+        if not path.is_file():
+            raise SystemExit(f"--index-windows: no stored run {name!r} in {store}")
+        record = json.loads(path.read_text())
+        marker, summary = run / "case.toml.in", run / "summary.json"
+        if not (marker.is_file() and summary.is_file()
+                and marker.read_text() == record["case"]
+                and json.loads(summary.read_text()) == record["summary"]):
+            raise SystemExit(f"--index-windows: {run} is not the stored run {name}")
+        window = window_series(run)
+        if window is None:
+            raise SystemExit(f"--index-windows: {run} has no averaging window to keep")
+        write_record(store, name, {**record, "window": window})
+        print(f"{name}: window of {len(window[WINDOW_METRICS[0]])} intervals kept",
+              file=sys.stderr)
 
 
 def index_runs(store: Path, names, duration: float) -> None:
@@ -313,6 +380,31 @@ def mean_se(values) -> tuple[float, float]:
     return float(x.mean()), float(x.std(ddof=1) / math.sqrt(x.size)) if x.size > 1 else math.nan
 
 
+def runs_mean_se(runs: list[dict], metric: str) -> tuple[float, float, str]:
+    """Mean of ``metric`` over the runs (seeds), its standard error and where
+    that error comes from.
+
+    Two estimates: the scatter over seeds (:func:`mean_se`), and, where every
+    run kept its window (:data:`WINDOW_METRICS`), the runs' within-run errors
+    (:func:`within_se`) pooled, sqrt(sum se_i^2) / n. The larger is taken:
+    the seeds' scatter also holds what the initial packings leave in a run
+    (the billet's transit is ~10 runs long), the within-run error is the one
+    a single seed has. Returns ``(mean, se, basis)``, basis "seeds",
+    "within runs" or "none" (se nan).
+    """
+    mean, between = mean_se(s.get(metric) for s in runs)
+    within = math.nan
+    if metric in WINDOW_METRICS and runs and all(s.get("window") for s in runs):
+        se = np.array([within_se(s["window"].get(metric)) for s in runs])
+        if np.all(np.isfinite(se)):
+            within = float(math.sqrt(float((se ** 2).sum())) / len(runs))
+    if math.isfinite(between) and not within > between:
+        return mean, between, "seeds"
+    if math.isfinite(within):
+        return mean, within, "within runs"
+    return mean, math.nan, "none"
+
+
 def cost(runs: list[dict], reference: list[dict]) -> dict:
     """Cost of ``runs`` over the ``reference``'s: production wall times, each
     scaled to one machine's speed where every run has its machine's speed
@@ -354,10 +446,12 @@ def compare(results: dict, variant: str, against: str) -> dict:
     reference_key = same_revision(results, "reference", revs)
     row = {"variant": variant, "against": against}
     for m in METRICS:
-        a, sa = mean_se(s.get(m) for s in results[variant])
-        b, sb = mean_se(s.get(m) for s in results[against_key])
+        a, sa, basis_a = runs_mean_se(results[variant], m)
+        b, sb, basis_b = runs_mean_se(results[against_key], m)
         row[f"{m}_error"] = (a - b) / b if b else math.nan
         row[f"{m}_band"] = 3.0 * math.hypot(sa, sb) / abs(b) if b else math.nan
+        # where each side's standard error comes from (runs_mean_se)
+        row[f"{m}_band_basis"] = [basis_a, basis_b]
     t = np.mean([s["production_wall_time_s"] for s in results[variant]])
     row["wall_time_s"] = float(t)
     row.update(cost(results[variant], results[reference_key]))
@@ -368,9 +462,11 @@ def compare(results: dict, variant: str, against: str) -> dict:
     # error is a transient's, not a steady state's
     row["steady_runs"] = sum(bool(s.get("steady")) for s in results[variant])
     row["runs"] = len(results[variant])
-    # judged only with a band (two seeds or more on both sides)
+    # judged only with a band on both figures (two seeds or more, or the
+    # runs' windows, on both sides)
     row["within_5_percent"] = (all(verdict(row, m, TOLERANCE) == "within" for m in METRICS[:2])
-                               if row["seeds"] > 1 else None)
+                               if all(math.isfinite(row[f"{m}_band"]) for m in METRICS[:2])
+                               else None)
     return row
 
 
@@ -415,7 +511,7 @@ def resolution(reference: list[dict]) -> dict:
     is at least this over sqrt(2) with as many seeds)."""
     out = {}
     for m in METRICS[:2]:
-        mean, se = mean_se(s.get(m) for s in reference)
+        mean, se, _ = runs_mean_se(reference, m)
         out[m] = 3.0 * se / abs(mean) if mean and math.isfinite(se) else None
     return out
 
@@ -469,8 +565,10 @@ def chart(rows: list[dict], path: Path) -> None:
             steady = r["steady_runs"] == r["runs"]
             notes = ([] if steady else
                      [f"unsteady: {r['runs'] - r['steady_runs']} of {r['runs']} runs"])
-            if r["seeds"] < 2:
+            if not math.isfinite(r[f"{m}_band"]):
                 notes.append("1 seed, no bar")
+            elif r["seeds"] < 2:
+                notes.append("1 seed, bar within the run")
             if r["revision"] != [REVISION]:
                 notes.append("before the refill fix" if r["revision"] == [1] else
                              f"revisions {r['revision']}")
@@ -498,7 +596,8 @@ def chart(rows: list[dict], path: Path) -> None:
     # two columns: the labels carry their notes (steadiness, seeds, revision)
     fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
     fig.suptitle("Model choice on the small die at the seed's Case A settings\n"
-                 "(mean over seeds, 3-SE bars; hollow: runs not steady)", fontsize=11)
+                 "(mean over seeds; 3-SE bars, from the seeds' scatter or, if larger, the runs' "
+                 "own windows; hollow: runs not steady)", fontsize=11)
     fig.tight_layout(rect=(0, 0.2 * legend_rows / (4.6 + 0.2 * legend_rows) + 0.01, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
@@ -522,9 +621,15 @@ def main(argv=None):
                     help="measure this machine's speed now and keep it with these stored "
                     "runs (e.g. coupled_s1) that have none: only for runs made on this "
                     "machine, this session; run nothing")
+    ap.add_argument("--index-windows", nargs="+", metavar="RUN",
+                    help="keep with these stored runs (e.g. reference_s1) the averaging "
+                    "window of their run in --out, for the within-run error; run nothing")
     args = ap.parse_args(argv)
     if args.index_runs:
         index_runs(args.store, args.index_runs, args.duration)
+        return
+    if args.index_windows:
+        index_windows(args.store, args.out, args.index_windows)
         return
     wanted = set(args.only)
     for v in list(wanted):

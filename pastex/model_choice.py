@@ -3,8 +3,9 @@
 ``benchmarks/model_choice.py`` measures, on a small die at the seed's Case A
 physics, the error of each simplification (chapter-2 lubrication, depth 3 d,
 a larger h_min, kn / 4, several at once) against the most complete model on
-die velocity and total pressure drop, with a 3-standard-error band over
-seeds, and its wall time. It writes the chart's rows to
+die velocity and total pressure drop, with a 3-standard-error band (the
+larger of the scatter over seeds and the runs' own within-run errors, so
+that a variant of one seed has one too), and its wall time. It writes the chart's rows to
 ``pastex/data/model_choice.json``; this module reads them and says, for a
 die case,
 

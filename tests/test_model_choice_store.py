@@ -34,7 +34,7 @@ def test_a_stored_run_is_read_and_a_changed_case_runs_again(study, tmp_path):
     out.mkdir()
     first = mod.run_one(out, store, "depth3", 1, 160.0)
     assert len(calls) == 1 and first == {"die_velocity": 0.1, "machine_speed": [2.0e6, 2.0e6],
-                                         "revision": mod.REVISION}
+                                         "revision": mod.REVISION, "window": None}
     record = json.loads((store / "depth3_s1.json").read_text())
     assert record["revision"] == mod.REVISION
     assert record["machine_speed"]["particle_steps_per_cpu_s"] == [2.0e6, 2.0e6]
@@ -225,3 +225,75 @@ def test_the_chart_is_rebuilt_from_the_store_without_running(study, tmp_path, mo
     assert calls == [] and not (tmp_path / "runs").exists()
     assert [r["variant"] for r in written["rows"]] == ["depth3"]
     assert written["rows"][0]["die_velocity_error"] == pytest.approx(0.1)
+
+
+def _window_run(run, text, die_velocity, pressure, start=80.0):
+    """A finished run's directory: its case, a summary and a time series
+    whose rows after ``start`` are the averaging window."""
+    run.mkdir(parents=True)
+    (run / "case.toml.in").write_text(text)
+    summary = {"die_velocity": float(sum(die_velocity) / len(die_velocity)),
+               "pressure_drop_total": float(sum(pressure) / len(pressure)),
+               "averaged_time": [start, start + 10.0 * len(die_velocity)]}
+    (run / "summary.json").write_text(json.dumps(summary))
+    lines = ["time,die_velocity,pressure_drop_total",
+             f"{start - 10.0},9.9,99.0", f"{start},9.9,99.0"]      # before the window
+    lines += [f"{start + 10.0 * (i + 1)},{v},{p}"
+              for i, (v, p) in enumerate(zip(die_velocity, pressure))]
+    (run / "timeseries.csv").write_text("\n".join(lines) + "\n")
+    return summary
+
+
+def test_the_window_gives_a_run_of_one_seed_its_band(study, tmp_path):
+    """The within-run error: the scatter of the means of consecutive pairs of the
+    window's intervals, pooled over seeds, and the larger of it and the seeds'
+    scatter taken; a variant of one seed is judged with it."""
+    mod, _ = study
+    import numpy as np
+
+    v = [0.05, 0.06, 0.10, 0.08, 0.07, 0.11, 0.07, 0.06]
+    p = [2.05, 1.95, 1.99, 1.89, 1.91, 1.92, 1.98, 1.99]
+    store, out = tmp_path / "store", tmp_path / "runs"
+    text = mod.case_text("reference", 1, 160.0)
+    summary = _window_run(out / "reference_s1", text, v, p)
+    window = mod.window_series(out / "reference_s1")
+    assert window == {"die_velocity": v, "pressure_drop_total": p}     # only the window's rows
+    pairs = np.array(v).reshape(4, 2).mean(axis=1)
+    assert mod.within_se(v) == pytest.approx(pairs.std(ddof=1) / 2.0, rel=1e-12)
+    assert np.isnan(mod.within_se(v[:3])) and np.isnan(mod.within_se(None))
+    # a run stored before windows were kept gets its window from its run directory
+    mod.store_run(store, "reference_s1", text, summary, [2.0e6])
+    assert mod.stored(store, "reference_s1", text)["window"] is None
+    mod.index_windows(store, out, ["reference_s1"])
+    one = mod.stored(store, "reference_s1", text)
+    assert one["window"] == window and one["machine_speed"] == [2.0e6]
+    # ...but not from a run that is not the stored one
+    other = _window_run(out / "reference_s2", mod.case_text("reference", 2, 160.0), v, p)
+    mod.store_run(store, "reference_s2", mod.case_text("reference", 2, 160.0),
+                  {**other, "die_velocity": 1.0}, [2.0e6])
+    with pytest.raises(SystemExit, match="is not the stored run"):
+        mod.index_windows(store, out, ["reference_s2"])
+    # one seed: the within-run error, named so
+    mean, se, basis = mod.runs_mean_se([one], "die_velocity")
+    assert (mean, basis) == (pytest.approx(np.mean(v)), "within runs")
+    assert se == pytest.approx(mod.within_se(v))
+    # the extrudate's phi has no window: no band from one seed
+    assert mod.runs_mean_se([{**one, "extrudate_volume_fraction": 0.5}],
+                            "extrudate_volume_fraction")[2] == "none"
+    # two seeds: the larger of the seeds' scatter and the pooled within-run errors
+    quiet = {**one, "window": {"die_velocity": [0.08] * 8, "pressure_drop_total": [2.0] * 8}}
+    far = {**quiet, "die_velocity": 0.2}
+    mean, se, basis = mod.runs_mean_se([one, far], "die_velocity")
+    assert basis == "seeds" and se == pytest.approx(abs(0.2 - np.mean(v)) / 2.0)
+    near = {**quiet, "die_velocity": float(np.mean(v)) + 1e-4}
+    mean, se, basis = mod.runs_mean_se([one, near], "die_velocity")
+    assert basis == "within runs" and se == pytest.approx(mod.within_se(v) / 2.0)
+    # a variant of one seed against the reference of one: a band, and a verdict
+    results = {"reference": [one], "depth3": [{**one, "die_velocity": float(np.mean(v)) * 1.5,
+                                               "production_wall_time_s": 1.0}]}
+    results["reference"][0]["production_wall_time_s"] = 2.0
+    row = mod.compare(results, "depth3", "reference")
+    assert row["die_velocity_band"] == pytest.approx(
+        3.0 * np.sqrt(2.0) * mod.within_se(v) / np.mean(v))
+    assert row["die_velocity_band_basis"] == ["within runs", "within runs"]
+    assert row["within_5_percent"] is False and row["seeds"] == 1
