@@ -89,7 +89,7 @@ import numpy as np
 
 from pastex.case import derived_case
 from pastex.model_choice import verdict
-from pastex.scenes.common import block_mean
+from pastex.scenes.common import window_stderr
 
 ROOT = Path(__file__).resolve().parent.parent
 BASE = ROOT / "examples" / "small_die.toml"
@@ -225,31 +225,9 @@ def window_series(run_dir: Path) -> dict | None:
 
 
 def within_se(series) -> float:
-    """Standard error of a window's mean from its per-interval values [unit
-    of the values]: the scatter of the means of consecutive pairs (blocks of
-    two, so that neighbouring intervals' correlation does not shrink it);
-    nan with fewer than four intervals or a non-finite one."""
-    x = np.asarray(series if series is not None else [], float)
-    if x.size < 4 or not np.all(np.isfinite(x)):
-        return math.nan
-    return block_mean(x, x.size // 2)[1]
-
-
-def machine_speed(duration: float, probes: int = 3) -> float:
-    """This machine's speed now: the median of ``probes`` timed probes of the
-    reference's force field (``pastex advise``'s probe, CPU clock) [particle-
-    steps/s]. Stored with each run, it lets runs made on different machines
-    (the store is filled over sessions) be costed against each other."""
-    import tomllib
-
-    from pastex.api import load_case
-    from pastex.cost import probed_speed
-    from pastex.scenes.extrusion import speed_inputs, time_step_plan
-
-    case = load_case(tomllib.loads(case_text("reference", 1, duration)))
-    inputs = speed_inputs(case, time_step_plan(case))
-    with _PROBING:      # one LAMMPS at a time in this process (--workers threads)
-        return float(np.median([probed_speed(*inputs) for _ in range(probes)]))
+    """A run's within-run standard error of a window's mean
+    (:func:`pastex.scenes.common.window_stderr`, blocks of two intervals)."""
+    return window_stderr(series)
 
 
 def store_run(store: Path, name: str, text: str, summary: dict, speeds,

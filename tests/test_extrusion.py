@@ -188,6 +188,11 @@ def test_summary_keys_and_outputs(runs, tmp_path):
         assert key in s
     assert 0.3 < s["mean_volume_fraction"] < 0.7
     assert s["hydrodynamic_split"] is True
+    # the window's standard errors (9 intervals of 16): finite, and below the
+    # figures' own size on this steady die
+    for key in extrusion.WINDOW_STDERR:
+        se = s[f"{key}_stderr"]
+        assert se is not None and 0.0 < se < abs(s[key]), (key, se, s[key])
 
 
 def _tiny(tmp_path, name, seed=4, duration=0.4):

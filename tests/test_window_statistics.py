@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pastex.scenes import extrusion, rheometer
-from pastex.scenes.common import drift_against_noise, half_drift
+from pastex.scenes.common import drift_against_noise, half_drift, window_stderr
 
 #: the window of examples/rheometer.toml before it was lengthened (1000
 #: particles, phi = 0.55, strain 0.15-0.3): the start-up transient, not a
@@ -88,3 +88,32 @@ def test_rheometer_steadiness_needs_both_stresses_and_enough_samples():
     assert rheometer.steadiness(tau[:need], pressure[:need])[0]
     steady, detail = rheometer.steadiness(tau[:need - 1], pressure[:need - 1])
     assert not steady and detail == "window too short (15 samples, need 16)"
+
+
+def test_window_stderr_is_the_scatter_of_pairs():
+    """The window's standard error: consecutive pairs averaged, their scatter over
+    sqrt(pairs); an odd count puts three in the first block; too short: nan."""
+    x = [0.05, 0.06, 0.10, 0.08, 0.07, 0.11, 0.07, 0.06]
+    pairs = np.array([0.055, 0.09, 0.09, 0.065])
+    assert window_stderr(x) == pytest.approx(pairs.std(ddof=1) / 2.0, rel=1e-12)
+    odd = x + [0.09]
+    blocks = np.array([np.mean(odd[:3]), np.mean(odd[3:5]), np.mean(odd[5:7]), np.mean(odd[7:])])
+    assert window_stderr(odd) == pytest.approx(blocks.std(ddof=1) / 2.0, rel=1e-12)
+    assert math.isnan(window_stderr(x[:3])) and math.isnan(window_stderr(None))
+    assert math.isnan(window_stderr(x[:5] + [math.nan]))
+    # against the true scatter of the mean of 16 AR(1) intervals: right for
+    # independent intervals; at lag-1 correlation 0.5 (the coupled model-choice
+    # runs' drifting pressure drop) ~30% low, single intervals ~40% low
+    rng = np.random.default_rng(3)
+
+    def ratio(correlation, estimate):
+        means = [np.mean(correlated_noise(rng, 16, 1.0, 0.2, correlation)) for _ in range(3000)]
+        ses = [estimate(correlated_noise(rng, 16, 1.0, 0.2, correlation)) for _ in range(3000)]
+        return np.sqrt(np.mean(np.square(ses))) / np.std(means)
+
+    def single(x):
+        return np.std(x, ddof=1) / math.sqrt(len(x))
+
+    assert 0.93 < ratio(0.0, window_stderr) < 1.07
+    pairs, singles = ratio(0.5, window_stderr), ratio(0.5, single)
+    assert 0.62 < pairs < 0.8 and singles < pairs - 0.08

@@ -214,6 +214,30 @@ def block_mean(x, blocks: int = 8):
     return float(x.mean()), float(b.std(ddof=1) / math.sqrt(blocks))
 
 
+def window_stderr(x) -> float:
+    """Standard error of a window's mean from its per-interval values.
+
+    The scatter of the means of consecutive pairs of intervals (blocks of
+    two, :func:`block_mean`, so that neighbouring intervals' correlation does
+    not shrink it; an odd count puts three in one block).
+
+    Parameters
+    ----------
+    x : array_like
+        The window's per-interval values [any unit].
+
+    Returns
+    -------
+    float
+        The standard error [unit of x]; nan with fewer than four values or a
+        non-finite one.
+    """
+    x = np.asarray(x if x is not None else [], float)
+    if x.size < 4 or not np.all(np.isfinite(x)):
+        return math.nan
+    return block_mean(x, x.size // 2)[1]
+
+
 def half_drift(x, blocks: int = 8):
     """Change of the mean between a window's halves and its standard error.
 

@@ -49,7 +49,8 @@ from pastex.errors import InputError
 from pastex.geometries.die import PRESETS, SquareEntryDie
 from pastex.scenes.common import (ContactSection, DumpOutput, LubricationSection, TimeSection,
                                   dump_commands, dump_stress_compute, finished_advice,
-                                  half_drift, lammps_log_path, thermo_commands)
+                                  half_drift, lammps_log_path, thermo_commands,
+                                  window_stderr)
 from pastex.units import UnitsSection, add_si
 from pastex.watchdog import WatchdogSection
 
@@ -730,6 +731,11 @@ class _Binner:
 # ---------------------------------------------------------------------------
 # the run
 
+#: summary figures with a standard error (``KEY_stderr``) from their window's
+#: time-series rows, by the row column the error is taken over
+WINDOW_STDERR = {"die_velocity": "die_velocity", "barrel_velocity": "barrel_velocity",
+                 "pressure_drop_total": "pressure_drop_total",
+                 "extrudate_flow_rate": "flow_rate"}
 _PASTE_TYPES = (1, 2)
 _WALL, _RAM = 3, 4
 #: steps of the grown billet settling at rest after the growth
@@ -1612,6 +1618,9 @@ class ExtrusionRun:
         flow = np.array([r["flow_rate"] for r in win])
         parts = np.array([r["particles"] for r in win], float)
         out["extrudate_flow_rate"] = float(flow.mean())
+        # the window means' standard errors from its intervals (blocks of two)
+        for key, column in WINDOW_STDERR.items():
+            out[f"{key}_stderr"] = window_stderr([r.get(column, math.nan) for r in win])
         out["steady"], out["steady_detail"] = _steady(parts, flow)
         # a window through which (almost) no paste left measured nothing
         times = np.array([r["time"] for r in rows], float)
