@@ -230,6 +230,23 @@ def within_se(series) -> float:
     return window_stderr(series)
 
 
+def machine_speed(duration: float, probes: int = 3) -> float:
+    """This machine's speed now: the median of ``probes`` timed probes of the
+    reference's force field (``pastex advise``'s probe, CPU clock) [particle-
+    steps/s]. Stored with each run, it lets runs made on different machines
+    (the store is filled over sessions) be costed against each other."""
+    import tomllib
+
+    from pastex.api import load_case
+    from pastex.cost import probed_speed
+    from pastex.scenes.extrusion import speed_inputs, time_step_plan
+
+    case = load_case(tomllib.loads(case_text("reference", 1, duration)))
+    inputs = speed_inputs(case, time_step_plan(case))
+    with _PROBING:      # one LAMMPS at a time in this process (--workers threads)
+        return float(np.median([probed_speed(*inputs) for _ in range(probes)]))
+
+
 def store_run(store: Path, name: str, text: str, summary: dict, speeds,
               revision: int = REVISION, window: dict | None = None) -> None:
     """Keep a finished run's case, summary, the machine's speeds (before
