@@ -1255,7 +1255,7 @@ def timeseries_figure(ts: dict, summary: dict):
                           sharex=True, squeeze=False)
     t = ts["time"]
     window = _span(summary, "averaged_time")
-    drawn_value = False
+    drawn_value = drawn_error = False
     for ax, (key, label) in zip(axes[:, 0], panels):
         if window is not None:
             ax.axvspan(*window, color=WINDOW_COLOUR, alpha=0.35, lw=0, zorder=0)
@@ -1265,6 +1265,11 @@ def timeseries_figure(ts: dict, summary: dict):
                 and math.isfinite(value)):
             ax.hlines(value, *window, colors="k", lw=1.6, ls="--", zorder=4)
             drawn_value = True
+            se = summary.get(_SUMMARY_OF_SERIES.get(key, "") + "_stderr")
+            if isinstance(se, (int, float)) and math.isfinite(se) and se > 0:
+                ax.fill_between(window, value - se, value + se, color="k", alpha=0.15,
+                                lw=0, zorder=3)
+                drawn_error = True
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("time [\u03c4]")
@@ -1274,6 +1279,9 @@ def timeseries_figure(ts: dict, summary: dict):
         if drawn_value:
             handles.append(Line2D([], [], color="k", lw=1.6, ls="--",
                                   label="summary value (its average over the window)"))
+        if drawn_error:
+            handles.append(Patch(color="k", alpha=0.15,
+                                 label="\u00b1 its standard error (summary KEY_stderr)"))
         axes[0, 0].legend(handles=handles, fontsize=7.5, loc="best")
     steady = summary.get("steady")
     title = f"extrusion ({summary.get('drive', '?')} drive) time series"
@@ -1290,7 +1298,8 @@ def timeseries_plot(ts: dict, summary: dict, path) -> Path:
     Panels whose column is missing are left out. The averaging window of the
     summary (``averaged_time``) is shaded, and the summary's value of a panel
     (``extrudate_flow_rate``, ``drive_force`` or ``ram_force``,
-    ``pressure_drop_total``) is a dashed line over it.
+    ``pressure_drop_total``) is a dashed line over it, within a grey band of
+    +- its standard error where the summary has one (``KEY_stderr``).
 
     Parameters
     ----------

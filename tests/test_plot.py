@@ -406,6 +406,17 @@ def test_timeseries_shades_the_averaging_window(tmp_path):
         np.testing.assert_allclose(line, (value, *AVERAGED_TIME))
     labels = _legend_labels(axes[0])
     assert any(lab.startswith("averaging window, t = 50-100") for lab in labels), labels
+    assert not any("standard error" in lab for lab in labels)
+    # with the summary's standard error, a band of +- it about the total drop's line
+    fig = timeseries_figure(ts, {**summary, "pressure_drop_total_stderr": 0.05})
+    drop = [ax for ax in fig.axes if ax.get_ylabel().startswith("\u0394P total")][0]
+    bands = [c.get_paths()[0].vertices for c in drop.collections
+             if not hasattr(c, "get_segments") and c.get_paths()]
+    assert len(bands) == 1
+    np.testing.assert_allclose([bands[0][:, 1].min(), bands[0][:, 1].max()],
+                               [PRESSURE_INLET - 0.05, PRESSURE_INLET + 0.05])
+    np.testing.assert_allclose([bands[0][:, 0].min(), bands[0][:, 0].max()], AVERAGED_TIME)
+    assert any("standard error" in lab for lab in _legend_labels(fig.axes[0]))
     # a summary without the window (an older run) shades nothing
     del summary["averaged_time"]
     fig = timeseries_figure(ts, summary)
