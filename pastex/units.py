@@ -455,6 +455,7 @@ SUMMARY_KINDS = {
     "barrel_velocity": "velocity", "die_velocity": "velocity", "ram_velocity": "velocity",
     "barrel_velocity_stderr": "velocity", "die_velocity_stderr": "velocity",
     "pressure_drop_total_stderr": "stress", "extrudate_flow_rate_stderr": "volume_rate",
+    "ram_pressure_stderr": "stress", "ram_force_stderr": "force",
     "die_shear_rate": "rate", "characteristic_rate_estimate": "rate",
     "extrudate_flow_rate": "volume_rate", "window_extruded_volume": "volume",
     "ram_pressure": "stress", "ram_force": "force", "ram_force_particle": "force",

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import math
 from pathlib import Path
 
 import meshio
@@ -335,3 +336,24 @@ def test_cavitation_gas_is_carried_and_the_liquid_conserved(tmp_path):
     # the pressure never falls below the cavitation pressure
     assert min(float(r["pore_pressure_min"]) for r in rows) >= -0.2 - 1e-9
     assert s["fluid_balance_error_max_relative"] < 1e-6
+
+
+def test_ram_summary_has_its_window_standard_errors(coupled):
+    """ram_pressure_stderr and die_velocity_stderr: window_stderr of the time
+    series' rows in the averaging window (those after averaged_time[0])."""
+    import csv
+
+    from pastex.scenes.common import window_stderr
+
+    s = json.loads((coupled / "summary.json").read_text())
+    with (coupled / "timeseries.csv").open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if float(r["time"]) > s["averaged_time"][0] + 1e-9]
+    assert len(rows) >= 4
+    for key in ("ram_pressure", "ram_force", "die_velocity", "pressure_drop_total"):
+        expected = window_stderr([float(r[key]) for r in rows])
+        if key.startswith("ram"):
+            assert math.isfinite(expected) and expected > 0.0
+        if math.isfinite(expected):
+            assert s[f"{key}_stderr"] == pytest.approx(expected, rel=1e-6), key
+        else:       # a row without the figure (no paste in the die yet): null
+            assert s[f"{key}_stderr"] is None, key

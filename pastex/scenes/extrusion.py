@@ -1691,6 +1691,8 @@ class ExtrusionRun:
         if case.drive.kind == "ram":
             out["ram_pressure"] = float(np.mean([r["ram_pressure"] for r in win]))
             out["ram_force"] = float(np.mean([r["ram_force"] for r in win]))
+            for key in ("ram_pressure", "ram_force"):
+                out[f"{key}_stderr"] = window_stderr([r[key] for r in win])
             out["ram_force_particle"] = float(np.mean([r["ram_force_particle"] for r in win]))
             out["ram_force_pore"] = float(np.mean([r["ram_force_pore"] for r in win]))
             out["ram_velocity"] = case.drive.ram_velocity
