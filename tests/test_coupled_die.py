@@ -341,8 +341,6 @@ def test_cavitation_gas_is_carried_and_the_liquid_conserved(tmp_path):
 def test_ram_summary_has_its_window_standard_errors(coupled):
     """ram_pressure_stderr and die_velocity_stderr: window_stderr of the time
     series' rows in the averaging window (those after averaged_time[0])."""
-    import csv
-
     from pastex.scenes.common import window_stderr
 
     s = json.loads((coupled / "summary.json").read_text())
