@@ -209,7 +209,8 @@ def stored(store: Path, name: str, text: str, revision: int | None = None) -> di
 def window_series(run_dir: Path) -> dict | None:
     """The averaging window's per-interval values of :data:`WINDOW_METRICS`
     in a finished run's ``timeseries.csv`` (the rows after the summary's
-    ``averaged_time[0]``); None without them."""
+    ``averaged_time[0]``, the last row before the window; the file keeps 10
+    significant digits, hence the relative margin); None without them."""
     import csv
 
     summary = json.loads((run_dir / "summary.json").read_text())
@@ -218,10 +219,12 @@ def window_series(run_dir: Path) -> dict | None:
     if start is None or not path.is_file():
         return None
     with path.open(newline="") as f:
-        rows = [r for r in csv.DictReader(f) if float(r["time"]) > float(start) + 1e-9]
+        rows = [r for r in csv.DictReader(f)
+                if float(r["time"]) > float(start) * (1.0 + 1e-7) + 1e-12]
     if not rows or any(m not in rows[0] for m in WINDOW_METRICS):
         return None
-    return {m: [float(r[m]) for r in rows] for m in WINDOW_METRICS}
+    return {m: [float(r[m]) if r[m] not in ("", None) else math.nan for r in rows]
+            for m in WINDOW_METRICS}
 
 
 def within_se(series) -> float:
@@ -388,6 +391,8 @@ def runs_mean_se(runs: list[dict], metric: str) -> tuple[float, float, str]:
     "within runs" or "none" (se nan).
     """
     mean, between = mean_se(s.get(metric) for s in runs)
+    # the runs the mean is over (mean_se leaves out a run without the figure)
+    runs = [s for s in runs if s.get(metric) is not None and math.isfinite(s[metric])]
     within = math.nan
     if metric in WINDOW_METRICS and runs and all(s.get("window") for s in runs):
         se = np.array([within_se(s["window"].get(metric)) for s in runs])
@@ -444,7 +449,8 @@ def compare(results: dict, variant: str, against: str) -> dict:
         a, sa, basis_a = runs_mean_se(results[variant], m)
         b, sb, basis_b = runs_mean_se(results[against_key], m)
         row[f"{m}_error"] = (a - b) / b if b else math.nan
-        row[f"{m}_band"] = 3.0 * math.hypot(sa, sb) / abs(b) if b else math.nan
+        # the error a / b - 1 to first order: (sa / b)^2 + (a sb / b^2)^2
+        row[f"{m}_band"] = 3.0 * math.hypot(sa, a / b * sb) / abs(b) if b else math.nan
         # where each side's standard error comes from (runs_mean_se)
         row[f"{m}_band_basis"] = [basis_a, basis_b]
     t = np.mean([s["production_wall_time_s"] for s in results[variant]])
@@ -457,11 +463,14 @@ def compare(results: dict, variant: str, against: str) -> dict:
     # error is a transient's, not a steady state's
     row["steady_runs"] = sum(bool(s.get("steady")) for s in results[variant])
     row["runs"] = len(results[variant])
-    # judged only with a band on both figures (two seeds or more, or the
-    # runs' windows, on both sides)
-    row["within_5_percent"] = (all(verdict(row, m, TOLERANCE) == "within" for m in METRICS[:2])
+    # judged only with a band on both figures; one seed (a band from its
+    # window alone: 3 degrees of freedom, no seed-to-seed part) may show a
+    # variant beyond the tolerance, never within it (verdict)
+    judged = [verdict(row, m, TOLERANCE) for m in METRICS[:2]]
+    row["within_5_percent"] = (all(v == "within" for v in judged)
                                if all(math.isfinite(row[f"{m}_band"]) for m in METRICS[:2])
-                               else None)
+                               and row["seeds"] > 1 else
+                               (False if "beyond" in judged else None))
     return row
 
 
@@ -501,9 +510,10 @@ def chart_rows(results: dict) -> list[dict]:
 
 
 def resolution(reference: list[dict]) -> dict:
-    """The reference's own 3-standard-error band over its seeds, relative to
-    its mean, per metric: what a variant's error can be resolved to (its band
-    is at least this over sqrt(2) with as many seeds)."""
+    """The reference's own 3-standard-error band (:func:`runs_mean_se`: its
+    seeds' scatter or, if larger, its runs' windows), relative to its mean,
+    per metric: what a variant's error can be resolved to (its band is at
+    least this over sqrt(2) with as many seeds)."""
     out = {}
     for m in METRICS[:2]:
         mean, se, _ = runs_mean_se(reference, m)
@@ -513,7 +523,7 @@ def resolution(reference: list[dict]) -> dict:
 
 def advice_data(rows: list[dict], duration: float, reference: list[dict]) -> dict:
     """The chart as ``pastex advise`` reads it: each row with its changes and kind,
-    figures without a value (one seed: no band) as None, and the reference's
+    figures without a value (no band: one seed and no window) as None, and the reference's
     own band (:func:`resolution`)."""
     def finite(x):
         return x if not isinstance(x, float) or math.isfinite(x) else None
@@ -554,14 +564,15 @@ def chart(rows: list[dict], path: Path) -> None:
     for ax, m, label in zip(axes, METRICS[:2], ("die velocity", "total pressure drop")):
         # one colour and marker per variant, the same in both panels (variants
         # of nearly one cost would hide each other's labels)
-        # hollow: not every run of the variant was steady (a transient's error)
-        # and a variant of one seed has no band, so no bar: the label says so
+        # hollow: not every run of the variant was steady (a transient's error);
+        # a row without a band (one seed, no window kept) has no bar, one of
+        # one seed a bar from its window alone: the label says which
         for i, r in enumerate(rows):
             steady = r["steady_runs"] == r["runs"]
             notes = ([] if steady else
                      [f"unsteady: {r['runs'] - r['steady_runs']} of {r['runs']} runs"])
             if not math.isfinite(r[f"{m}_band"]):
-                notes.append("1 seed, no bar")
+                notes.append(f"{r['seeds']} seed{'s' if r['seeds'] > 1 else ''}, no bar")
             elif r["seeds"] < 2:
                 notes.append("1 seed, bar within the run")
             if r["revision"] != [REVISION]:

@@ -100,7 +100,12 @@ def _figure(row: dict, metric: str) -> str:
     if err is None:
         return "not measured"
     shown = f"{100 * err:+.1f}%"
-    return shown + (f" +- {100 * band:.1f}%" if band is not None else " (one seed, no band)")
+    if band is None:
+        return shown + " (no band)"
+    # a band from the runs' windows alone (one seed): said so
+    alone = row.get(f"{metric}_band_basis") == ["within runs", "within runs"] and \
+        row.get("seeds", 2) < 2
+    return shown + f" +- {100 * band:.1f}%" + (" (within the run)" if alone else "")
 
 
 def _bound(row: dict, metrics) -> float:
@@ -117,12 +122,17 @@ def _bound(row: dict, metrics) -> float:
 
 def verdict(row: dict, metric: str, tol: float) -> str:
     """"within" (|error| + band <= tol), "beyond" (|error| - band > tol) or
-    "unresolved" (the band straddles the tolerance, or there is no band)."""
+    "unresolved" (the band straddles the tolerance, or there is no band).
+
+    A row of one seed has at most its window's band (3 degrees of freedom,
+    nothing of the seed-to-seed part): it can be shown beyond the tolerance,
+    never within it ("unresolved" instead).
+    """
     err, band = row.get(f"{metric}_error"), row.get(f"{metric}_band")
     if err is None or band is None:
         return "unresolved"
     if abs(err) + band <= tol:
-        return "within"
+        return "within" if row.get("seeds", 2) > 1 else "unresolved"
     return "beyond" if abs(err) - band > tol else "unresolved"
 
 
@@ -136,7 +146,7 @@ def describe(row: dict, metrics) -> str:
     # wall times of runs whose machines' speeds were not stored: perhaps two machines
     unmatched = ", machines not matched" if row.get("cost_basis") == "wall time" else ""
     return (f"{row['variant']}: {figures} at {row['cost_vs_reference']:.2g} of the cost "
-            f"({row['seeds']} seeds{unmatched})")
+            f"({row['seeds']} seed{'s' if row['seeds'] != 1 else ''}{unmatched})")
 
 
 def advice(case) -> dict | None:
@@ -184,8 +194,8 @@ def advice(case) -> dict | None:
         if coarse:
             reason += ("; the reference itself is known only to " + ", ".join(
                 f"+- {100 * b:.0f}% in {NAMES.get(m, m)}" for m, b in coarse.items())
-                + " over its seeds, too coarse to show any variant within "
-                f"{100 * tol:g}% there without many more seeds")
+                + " (its seeds' scatter or its runs' windows, the larger), too coarse to "
+                f"show any variant within {100 * tol:g}% there without many more seeds")
     # neither shown within nor shown beyond: what more seeds could settle
     open_rows = sorted((r for r in rows if r not in within
                         and all(verdict(r, m, tol) != "beyond" for m in metrics)),

@@ -160,7 +160,15 @@ def test_a_loose_force_driven_billet_is_told_it_compacts_before_it_flows():
 
     loose = pastex.advise(load_case(EXAMPLES / "seed_die.toml"))["regime"]
     assert loose["volume_fraction"] - 0.5 > LOOSE_BILLET_MARGIN
-    assert sum("compacts before it flows" in n for n in loose["notes"]) == 1
+    (note,) = [n for n in loose["notes"] if "compacts before it flows" in n]
+    assert note.endswith("couple if the extrudate's composition matters")
+    # a case that couples already is not told to
+    import dataclasses
+
+    base = load_case(EXAMPLES / "seed_die.toml")
+    coupled = dataclasses.replace(base, coupling=dataclasses.replace(base.coupling, enabled=True))
+    (note,) = [n for n in pastex.advise(coupled)["regime"]["notes"] if "compacts before" in n]
+    assert "couple if" not in note
     # the shipped small die's billet (0.62) is denser than its drive needs: no such note
     dense = pastex.advise(load_case(EXAMPLES / "small_die.toml"))["regime"]
     assert not any("compacts before it flows" in n for n in dense["notes"])

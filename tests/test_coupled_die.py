@@ -345,7 +345,9 @@ def test_ram_summary_has_its_window_standard_errors(coupled):
 
     s = json.loads((coupled / "summary.json").read_text())
     with (coupled / "timeseries.csv").open(newline="") as f:
-        rows = [r for r in csv.DictReader(f) if float(r["time"]) > s["averaged_time"][0] + 1e-9]
+        # (times kept to 10 digits: the row at averaged_time[0] may read above it)
+        start = s["averaged_time"][0] * (1.0 + 1e-7) + 1e-12
+        rows = [r for r in csv.DictReader(f) if float(r["time"]) > start]
     assert len(rows) >= 4
     for key in ("ram_pressure", "ram_force", "die_velocity", "pressure_drop_total"):
         expected = window_stderr([float(r[key]) for r in rows])

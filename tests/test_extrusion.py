@@ -188,7 +188,8 @@ def test_summary_keys_and_outputs(runs, tmp_path):
         assert key in s
     assert 0.3 < s["mean_volume_fraction"] < 0.7
     assert s["hydrodynamic_split"] is True
-    # the window's standard errors (9 intervals of 16): finite, and below the
+    # the window's standard errors (8 intervals of 16; tests/test_coupled_die.py checks
+    # them against the time series on the ram die): finite, and below the
     # figures' own size on this steady die
     for key in extrusion.WINDOW_STDERR:
         se = s[f"{key}_stderr"]

@@ -227,9 +227,11 @@ def test_the_chart_is_rebuilt_from_the_store_without_running(study, tmp_path, mo
     assert written["rows"][0]["die_velocity_error"] == pytest.approx(0.1)
 
 
-def _window_run(run, text, die_velocity, pressure, start=80.0):
+def _window_run(run, text, die_velocity, pressure, start=79.95058832870417):
     """A finished run's directory: its case, a summary and a time series
-    whose rows after ``start`` are the averaging window."""
+    whose rows after ``start`` are the averaging window, its times written
+    as pastex writes them (10 significant digits: the row at ``start`` is
+    written 1.3e-9 above it)."""
     run.mkdir(parents=True)
     (run / "case.toml.in").write_text(text)
     summary = {"die_velocity": float(sum(die_velocity) / len(die_velocity)),
@@ -237,8 +239,8 @@ def _window_run(run, text, die_velocity, pressure, start=80.0):
                "averaged_time": [start, start + 10.0 * len(die_velocity)]}
     (run / "summary.json").write_text(json.dumps(summary))
     lines = ["time,die_velocity,pressure_drop_total",
-             f"{start - 10.0},9.9,99.0", f"{start},9.9,99.0"]      # before the window
-    lines += [f"{start + 10.0 * (i + 1)},{v},{p}"
+             f"{start - 10.0:.10g},9.9,99.0", f"{start:.10g},9.9,99.0"]    # before the window
+    lines += [f"{start + 10.0 * (i + 1):.10g},{v},{p}"
               for i, (v, p) in enumerate(zip(die_velocity, pressure))]
     (run / "timeseries.csv").write_text("\n".join(lines) + "\n")
     return summary
@@ -293,7 +295,23 @@ def test_the_window_gives_a_run_of_one_seed_its_band(study, tmp_path):
                                                "production_wall_time_s": 1.0}]}
     results["reference"][0]["production_wall_time_s"] = 2.0
     row = mod.compare(results, "depth3", "reference")
+    # the error a / b - 1 = 0.5 to first order: (sa / b)^2 + (a sb / b^2)^2
+    se = mod.within_se(v)
     assert row["die_velocity_band"] == pytest.approx(
-        3.0 * np.sqrt(2.0) * mod.within_se(v) / np.mean(v))
+        3.0 * np.hypot(se, 1.5 * se) / np.mean(v))
     assert row["die_velocity_band_basis"] == ["within runs", "within runs"]
-    assert row["within_5_percent"] is False and row["seeds"] == 1
+    assert row["seeds"] == 1 and row["within_5_percent"] is None     # straddles: unresolved
+    # one seed can show a variant beyond the tolerance...
+    results["depth3"][0]["die_velocity"] = float(np.mean(v)) * 3.0
+    assert mod.compare(results, "depth3", "reference")["within_5_percent"] is False
+    # ...but never within it: its band has no seed-to-seed part
+    results["depth3"][0]["die_velocity"] = float(np.mean(v))
+    quiet_v = {"die_velocity": [0.075] * 8, "pressure_drop_total": [2.0] * 8}
+    for runs in results.values():
+        runs[0]["window"] = quiet_v
+        runs[0]["pressure_drop_total"] = 2.0
+    row = mod.compare(results, "depth3", "reference")
+    assert row["die_velocity_band"] == 0.0 and row["pressure_drop_total_band"] == 0.0
+    assert row["within_5_percent"] is None
+    assert mod.verdict(row, "die_velocity", 0.05) == "unresolved"
+    assert mod.verdict({**row, "seeds": 2}, "die_velocity", 0.05) == "within"

@@ -113,8 +113,9 @@ def extrusion_regime(case, plan) -> dict:
                          "the uncoupled model does freely by destroying liquid "
                          "(fluid_created_total < 0) and a coupled billet only as fast as the "
                          "liquid drains; at small Pi the two give different die velocities "
-                         "and extrudates (docs/coupling.md, 'Which model'): couple if the "
-                         "extrudate's composition matters")
+                         "and extrudates (docs/coupling.md, 'Which model')"
+                         + ("" if case.coupling.enabled else
+                            ": couple if the extrudate's composition matters"))
     else:
         phi_0 = paste.fill_fraction
         out = regime_summary(phi_0, *args)
