@@ -530,6 +530,7 @@ def advice_data(rows: list[dict], duration: float, reference: list[dict]) -> dic
 
     return {
         "reference_band": resolution(reference),
+        "reference_seeds": len(reference),
         "measured_on": ("the small die's outline (W0 24 d, barrel 36 d, W 8 d, die land 8 d) "
                         "at the seed's Case A physics (mu_p 1, eta_f 0.05, kn 1e4, full "
                         "lubrication h_min 0.001 d_ij, St 0.1, depth 5 d, phi_0 0.5, force "

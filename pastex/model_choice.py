@@ -136,6 +136,17 @@ def verdict(row: dict, metric: str, tol: float) -> str:
     return "beyond" if abs(err) - band > tol else "unresolved"
 
 
+def seeds_to_resolve(band: float, seeds: int, tol: float) -> int:
+    """Seeds a side that would show a variant of no error within ``tol``.
+
+    ``band`` is the reference's own 3-standard-error band over ``seeds``
+    seeds (relative); one seed's scatter is then band sqrt(seeds) / 3, and a
+    difference of two n-seed means has the band 3 sqrt(2) of that over
+    sqrt(n): n >= 2 (band sqrt(seeds) / tol)^2 [-].
+    """
+    return max(2, math.ceil(2.0 * (band * math.sqrt(seeds) / tol) ** 2))
+
+
 #: the chart's figures as the advice names them
 NAMES = {"die_velocity": "die velocity", "pressure_drop_total": "pressure drop"}
 
@@ -196,6 +207,10 @@ def advice(case) -> dict | None:
                 f"+- {100 * b:.0f}% in {NAMES.get(m, m)}" for m, b in coarse.items())
                 + " (its seeds' scatter or its runs' windows, the larger), too coarse to "
                 f"show any variant within {100 * tol:g}% there without many more seeds")
+            n_ref = data.get("reference_seeds")
+            if n_ref:
+                need = max(seeds_to_resolve(b, n_ref, tol) for b in coarse.values())
+                reason += f" (~{need} a side at the chart's run length)"
     # neither shown within nor shown beyond: what more seeds could settle
     open_rows = sorted((r for r in rows if r not in within
                         and all(verdict(r, m, tol) != "beyond" for m in metrics)),

@@ -27,11 +27,11 @@ def _row(variant, changes, dv, dv_band, dp, dp_band, cost, kind="simplification"
 def fake_chart(monkeypatch):
     bench = _benchmark()
 
-    def install(rows, reference_band=None):
+    def install(rows, reference_band=None, reference_seeds=2):
         data = {"measured_on": "a test die", "tolerance": 0.05,
                 "metrics": ["die_velocity", "pressure_drop_total"],
                 "reference": bench.REFERENCE, "rows": rows,
-                "reference_band": reference_band or {}}
+                "reference_band": reference_band or {}, "reference_seeds": reference_seeds}
         monkeypatch.setattr(model_choice, "chart", lambda: data)
     return install
 
@@ -123,6 +123,10 @@ def test_none_is_recommended_when_none_is_shown_within(fake_chart):
     # the figure the reference cannot resolve is named, the one it can is not
     assert "+- 31% in die velocity" in out["reason"]
     assert "in pressure drop" not in out["reason"]
+    # and how many seeds would resolve it: one seed's scatter 0.31 sqrt(2) / 3,
+    # 3 sqrt(2) of it over sqrt(n) <= 5%: n >= 2 (0.31 sqrt(2) / 0.05)^2 = 153.8
+    assert "(~154 a side at the chart's run length)" in out["reason"]
+    assert model_choice.seeds_to_resolve(0.016, 2, 0.05) == 2     # never fewer than two
     advice = pastex.advise(_case())
     assert advice["model_choice"]["recommended"] is None
 
