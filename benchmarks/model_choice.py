@@ -651,11 +651,23 @@ def main(argv=None):
         print(json.dumps({"missing": rows, "estimated_cpu_time_s": sum(
             r["estimated_wall_time_s"] for r in rows)}))
         return
+    failed = []
     if not args.chart:
         args.out.mkdir(parents=True, exist_ok=True)
+
+        def attempt(job):
+            # a failed run (exit 3, another run under way into its directory)
+            # does not cancel the queue: the others run and are stored, and
+            # the script names the failures and exits 1 after the chart
+            try:
+                run_one(args.out, args.store, job[0], job[1], args.duration)
+            except (subprocess.CalledProcessError, OSError) as exc:
+                print(f"{run_name(*job)}: failed ({exc}); the other runs go on",
+                      file=sys.stderr, flush=True)
+                failed.append(run_name(*job))
+
         with ThreadPoolExecutor(args.workers) as pool:
-            list(pool.map(lambda j: run_one(args.out, args.store, j[0], j[1], args.duration),
-                          jobs))
+            list(pool.map(attempt, jobs))
     # the chart holds every stored run of these cases, not only the ones run now
     # (each finished run is stored: the store is the whole record)
     results = stored_results(args.store, args.duration)
@@ -681,6 +693,8 @@ def main(argv=None):
                 key=lambda r: r["cost_vs_reference"], default={}).get("variant")}
     (ROOT / "benchmarks" / "model_choice.json").write_text(json.dumps(line, indent=1))
     print(json.dumps(line))
+    if failed:
+        raise SystemExit(f"failed: {', '.join(sorted(failed))} (the chart holds the others)")
 
 
 if __name__ == "__main__":

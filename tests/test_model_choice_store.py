@@ -227,6 +227,37 @@ def test_the_chart_is_rebuilt_from_the_store_without_running(study, tmp_path, mo
     assert written["rows"][0]["die_velocity_error"] == pytest.approx(0.1)
 
 
+def test_a_failed_run_does_not_cancel_the_others(study, tmp_path, monkeypatch):
+    """One run failing (here: another run under way into its directory, exit 2)
+    leaves the others to run and be stored; the script names it and exits 1."""
+    import subprocess
+
+    mod, calls = study
+    store = tmp_path / "store"
+    monkeypatch.setattr(mod, "chart", lambda rows, path: None)
+    monkeypatch.setattr(mod, "ROOT", tmp_path)
+    (tmp_path / "benchmarks").mkdir()
+    honest = mod.subprocess.run
+
+    def flaky(cmd, check):
+        if "reference_s2.toml" in " ".join(map(str, cmd)):
+            raise subprocess.CalledProcessError(2, cmd)
+        honest(cmd, check)
+        summary = Path(cmd[cmd.index("--out") + 1]) / "summary.json"
+        summary.write_text(json.dumps({**json.loads(summary.read_text()),
+                                       "pressure_drop_total": 2.0, "production_wall_time_s": 9.0,
+                                       "extrudate_volume_fraction": 0.5}))
+
+    monkeypatch.setattr(mod.subprocess, "run", flaky)
+    with pytest.raises(SystemExit, match="failed: reference_s2"):
+        mod.main(["--out", str(tmp_path / "runs"), "--store", str(store), "--seeds", "1", "2",
+                  "--only", "depth3", "--workers", "1"])
+    # the jobs after the failed one ran and were stored
+    stored = sorted(p.stem for p in store.glob("*.json"))
+    assert stored == ["depth3_s1", "depth3_s2", "reference_s1"]
+    assert [c[0] for c in calls] == ["reference_s1.toml", "depth3_s1.toml", "depth3_s2.toml"]
+
+
 def _window_run(run, text, die_velocity, pressure, start=79.95058832870417):
     """A finished run's directory: its case, a summary and a time series
     whose rows after ``start`` are the averaging window, its times written
