@@ -227,12 +227,6 @@ def window_series(run_dir: Path) -> dict | None:
             for m in WINDOW_METRICS}
 
 
-def within_se(series) -> float:
-    """A run's within-run standard error of a window's mean
-    (:func:`pastex.scenes.common.window_stderr`, blocks of two intervals)."""
-    return window_stderr(series)
-
-
 def machine_speed(duration: float, probes: int = 3) -> float:
     """This machine's speed now: the median of ``probes`` timed probes of the
     reference's force field (``pastex advise``'s probe, CPU clock) [particle-
@@ -384,7 +378,7 @@ def runs_mean_se(runs: list[dict], metric: str) -> tuple[float, float, str]:
 
     Two estimates: the scatter over seeds (:func:`mean_se`), and, where every
     run kept its window (:data:`WINDOW_METRICS`), the runs' within-run errors
-    (:func:`within_se`) pooled, sqrt(sum se_i^2) / n. The larger is taken:
+    (:func:`pastex.scenes.common.window_stderr`) pooled, sqrt(sum se_i^2) / n. The larger is taken:
     the seeds' scatter also holds what the initial packings leave in a run
     (the billet's transit is ~10 runs long), the within-run error is the one
     a single seed has. Returns ``(mean, se, basis)``, basis "seeds",
@@ -395,7 +389,7 @@ def runs_mean_se(runs: list[dict], metric: str) -> tuple[float, float, str]:
     runs = [s for s in runs if s.get(metric) is not None and math.isfinite(s[metric])]
     within = math.nan
     if metric in WINDOW_METRICS and runs and all(s.get("window") for s in runs):
-        se = np.array([within_se(s["window"].get(metric)) for s in runs])
+        se = np.array([window_stderr(s["window"].get(metric)) for s in runs])
         if np.all(np.isfinite(se)):
             within = float(math.sqrt(float((se ** 2).sum())) / len(runs))
     if math.isfinite(between) and not within > between:

@@ -292,8 +292,8 @@ def test_the_window_gives_a_run_of_one_seed_its_band(study, tmp_path):
     window = mod.window_series(out / "reference_s1")
     assert window == {"die_velocity": v, "pressure_drop_total": p}     # only the window's rows
     pairs = np.array(v).reshape(4, 2).mean(axis=1)
-    assert mod.within_se(v) == pytest.approx(pairs.std(ddof=1) / 2.0, rel=1e-12)
-    assert np.isnan(mod.within_se(v[:3])) and np.isnan(mod.within_se(None))
+    assert mod.window_stderr(v) == pytest.approx(pairs.std(ddof=1) / 2.0, rel=1e-12)
+    assert np.isnan(mod.window_stderr(v[:3])) and np.isnan(mod.window_stderr(None))
     # a run stored before windows were kept gets its window from its run directory
     mod.store_run(store, "reference_s1", text, summary, [2.0e6])
     assert mod.stored(store, "reference_s1", text)["window"] is None
@@ -309,7 +309,7 @@ def test_the_window_gives_a_run_of_one_seed_its_band(study, tmp_path):
     # one seed: the within-run error, named so
     mean, se, basis = mod.runs_mean_se([one], "die_velocity")
     assert (mean, basis) == (pytest.approx(np.mean(v)), "within runs")
-    assert se == pytest.approx(mod.within_se(v))
+    assert se == pytest.approx(mod.window_stderr(v))
     # the extrudate's phi has no window: no band from one seed
     assert mod.runs_mean_se([{**one, "extrudate_volume_fraction": 0.5}],
                             "extrudate_volume_fraction")[2] == "none"
@@ -320,14 +320,14 @@ def test_the_window_gives_a_run_of_one_seed_its_band(study, tmp_path):
     assert basis == "seeds" and se == pytest.approx(abs(0.2 - np.mean(v)) / 2.0)
     near = {**quiet, "die_velocity": float(np.mean(v)) + 1e-4}
     mean, se, basis = mod.runs_mean_se([one, near], "die_velocity")
-    assert basis == "within runs" and se == pytest.approx(mod.within_se(v) / 2.0)
+    assert basis == "within runs" and se == pytest.approx(mod.window_stderr(v) / 2.0)
     # a variant of one seed against the reference of one: a band, and a verdict
     results = {"reference": [one], "depth3": [{**one, "die_velocity": float(np.mean(v)) * 1.5,
                                                "production_wall_time_s": 1.0}]}
     results["reference"][0]["production_wall_time_s"] = 2.0
     row = mod.compare(results, "depth3", "reference")
     # the error a / b - 1 = 0.5 to first order: (sa / b)^2 + (a sb / b^2)^2
-    se = mod.within_se(v)
+    se = mod.window_stderr(v)
     assert row["die_velocity_band"] == pytest.approx(
         3.0 * np.hypot(se, 1.5 * se) / np.mean(v))
     assert row["die_velocity_band_basis"] == ["within runs", "within runs"]

@@ -736,6 +736,8 @@ class _Binner:
 WINDOW_STDERR = {"die_velocity": "die_velocity", "barrel_velocity": "barrel_velocity",
                  "pressure_drop_total": "pressure_drop_total",
                  "extrudate_flow_rate": "flow_rate"}
+#: ... and with the ram drive
+RAM_WINDOW_STDERR = {"ram_pressure": "ram_pressure", "ram_force": "ram_force"}
 _PASTE_TYPES = (1, 2)
 _WALL, _RAM = 3, 4
 #: steps of the grown billet settling at rest after the growth
@@ -1619,7 +1621,8 @@ class ExtrusionRun:
         parts = np.array([r["particles"] for r in win], float)
         out["extrudate_flow_rate"] = float(flow.mean())
         # the window means' standard errors from its intervals (blocks of two)
-        for key, column in WINDOW_STDERR.items():
+        columns = {**WINDOW_STDERR, **(RAM_WINDOW_STDERR if case.drive.kind == "ram" else {})}
+        for key, column in columns.items():
             out[f"{key}_stderr"] = window_stderr([r.get(column, math.nan) for r in win])
         out["steady"], out["steady_detail"] = _steady(parts, flow)
         # a window through which (almost) no paste left measured nothing
@@ -1691,8 +1694,6 @@ class ExtrusionRun:
         if case.drive.kind == "ram":
             out["ram_pressure"] = float(np.mean([r["ram_pressure"] for r in win]))
             out["ram_force"] = float(np.mean([r["ram_force"] for r in win]))
-            for key in ("ram_pressure", "ram_force"):
-                out[f"{key}_stderr"] = window_stderr([r[key] for r in win])
             out["ram_force_particle"] = float(np.mean([r["ram_force_particle"] for r in win]))
             out["ram_force_pore"] = float(np.mean([r["ram_force_pore"] for r in win]))
             out["ram_velocity"] = case.drive.ram_velocity
